@@ -29,6 +29,46 @@ Each group below is one system (or the shared core's tools); run `cgvr GROUP --h
 """
 
 
+#: The package whose ``cli`` module registers each top-level command. Running a command
+#: imports only that package's CLI: importing every system (NumPy, SciPy, Numba, OpenCV,
+#: MediaPipe...) costs seconds, which a short command should not pay. ``cgvr --help``, ``cgvr
+#: doctor`` and a name not listed here (a new package) import them all, so the table can only
+#: make things faster, never hide a command; tests/test_cli.py checks it against discovery.
+COMMAND_PACKAGES: dict[str, str] = {
+    "ar": "ar",
+    "audio": "core",
+    "batch": "batch",
+    "bodyspeech": "bodyspeech",
+    "bodyspeech-profile": "bodyspeech",
+    "bst": "bst",
+    "chromakey": "chromakey",
+    "collada": "collada",
+    "dae2json": "collada",
+    "ecs": "ecs",
+    "expression": "expression",
+    "face": "face",
+    "game": "ecs",
+    "gesture": "gesture",
+    "lipsync": "face",
+    "motion": "core",
+    "planet": "planet",
+    "plasma": "plasma",
+    "speech": "speech",
+    "studio": "studio",
+    "talk": "talkinghead",
+    "talkinghead": "talkinghead",
+}
+
+
+def _import_command_module(package: str) -> ModuleType | None:
+    """``cgvr.<package>.cli``, or None (with a warning on stderr) when it fails to import."""
+    try:
+        return importlib.import_module(f"cgvr.{package}.cli")
+    except Exception as exc:  # keep the rest of the CLI usable
+        print(f"warning: the '{package}' commands are unavailable: {exc}", file=sys.stderr)
+        return None
+
+
 def discover_command_modules() -> list[ModuleType]:
     """Import ``cgvr.<package>.cli`` for every subpackage that has one, in name order.
 
@@ -37,16 +77,26 @@ def discover_command_modules() -> list[ModuleType]:
     """
     modules = []
     for info in sorted(pkgutil.iter_modules(cgvr.__path__), key=lambda m: m.name):
-        if not info.ispkg:
+        if not info.ispkg or importlib.util.find_spec(f"cgvr.{info.name}.cli") is None:
             continue
-        name = f"cgvr.{info.name}.cli"
-        if importlib.util.find_spec(name) is None:
-            continue
-        try:
-            modules.append(importlib.import_module(name))
-        except Exception as exc:  # keep the rest of the CLI usable
-            print(f"warning: the '{info.name}' commands are unavailable: {exc}", file=sys.stderr)
+        module = _import_command_module(info.name)
+        if module is not None:
+            modules.append(module)
     return modules
+
+
+def command_modules_for(args: Sequence[str]) -> list[ModuleType]:
+    """The CLI modules a command line needs: the one package that owns its command, when
+    :data:`COMMAND_PACKAGES` knows it and it imports; otherwise every package's."""
+    command = next((a for a in args if not a.startswith("-")), None)
+    if command is None and "--version" in args:
+        return []
+    package = COMMAND_PACKAGES.get(command or "")
+    if package is not None and command != "doctor":
+        module = _import_command_module(package)
+        if module is not None:
+            return [module]
+    return discover_command_modules()
 
 
 def run_doctor(args: argparse.Namespace) -> int:
@@ -70,7 +120,8 @@ def run_doctor(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(modules: Sequence[ModuleType] | None = None) -> argparse.ArgumentParser:
+    """The ``cgvr`` parser with the commands of ``modules`` (default: every package's)."""
     parser = ArgumentParser(prog="cgvr", description=DESCRIPTION, formatter_class=HelpFormatter)
     parser.add_argument("--version", action="version", version=f"cgvr {cgvr.__version__}")
     parser.add_argument(
@@ -83,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
         run_doctor,
         help="report which optional parts are present and what each enables",
     )
-    for module in discover_command_modules():
+    for module in discover_command_modules() if modules is None else modules:
         module.register(subparsers)
     return parser
 
@@ -92,7 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args_list
     args_list = [a for a in args_list if a != "--debug"]
-    parser = build_parser()
+    parser = build_parser(command_modules_for(args_list))
     args = parser.parse_args(args_list)
     args.debug = debug
     handler = getattr(args, "handler", None)

@@ -147,3 +147,34 @@ def test_bad_bvh_gives_one_error_line(tmp_path: Path) -> None:
         assert len(lines) == 1, out.stderr
         assert lines[0].startswith("error: ") and "broken.bvh:4" in lines[0]
     assert not dst.exists()
+
+
+def test_command_table_matches_what_each_package_registers() -> None:
+    """COMMAND_PACKAGES (which lets a command import only its own package) names exactly the
+    top-level commands each package's ``register`` adds: a stale table would slow a command
+    down or, worse, send it to the wrong package."""
+    import argparse
+
+    from cgvr import cli
+
+    registered: dict[str, str] = {}
+    for module in cli.discover_command_modules():
+        sub = argparse.ArgumentParser().add_subparsers()
+        module.register(sub)
+        package = module.__name__.split(".")[1]
+        registered.update(dict.fromkeys(sub.choices, package))
+    assert registered == cli.COMMAND_PACKAGES
+
+
+def test_a_command_imports_only_its_own_package() -> None:
+    """`cgvr audio info` must not import the systems (seconds of NumPy/SciPy/Numba/OpenCV)."""
+    code = (
+        "import sys; from cgvr.cli import main\n"
+        "try:\n    main(['audio', '--help'])\nexcept SystemExit:\n    pass\n"
+        "loaded = sorted({m.split('.')[1] for m in sys.modules if m.startswith('cgvr.')})\n"
+        "print(' '.join(loaded), file=sys.stderr)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    loaded = done.stderr.strip().splitlines()[-1].split()
+    assert set(loaded) <= {"core", "cli"}, loaded
+    assert "usage: cgvr audio" in done.stdout

@@ -130,10 +130,9 @@ def test_the_worker_can_be_turned_off(monkeypatch) -> None:
     from cgvr.speech import workers
 
     cores = len(os.sched_getaffinity(0))
-    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
     assert workers.enabled(None, 60.0) == (cores >= 2)
-    monkeypatch.setattr(os, "getloadavg", lambda: (cores + 3.0, 0.0, 0.0))
-    assert not workers.enabled(None, 60.0)  # no idle core: one process does it all
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
+    assert not workers.enabled(None, 60.0)  # one core: a second process only competes
     assert not workers.enabled(None, 5.0) and workers.enabled(True, 5.0)
     monkeypatch.setenv("CGVR_SPEECH_WORKERS", "0")
     assert not workers.enabled(True, 60.0) and workers.get(None, 60.0) is None

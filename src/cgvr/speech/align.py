@@ -22,9 +22,13 @@ that turns out to lie inside speech is re-aligned across (:func:`_repair_cuts`).
 
 from __future__ import annotations
 
+import functools
+import os
 import re
 import threading
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -85,26 +89,46 @@ _decoders: dict[tuple, object] = {}
 
 
 def _decoder(**extra):  # type: ignore[no-untyped-def]
-    """A pocketsphinx decoder for these options, built once (loading CMUdict takes ~0.5 s).
+    """A pocketsphinx decoder for these options, built once per process.
 
+    It starts with an empty dictionary: :func:`_lexicon` adds the words of each transcript
+    (CMUdict's entries, else G2P) as they come. Loading all of CMUdict into each decoder takes
+    0.4 s at best (over 1.5 s on a busy machine), more than aligning a short clip.
     Callers hold ``_lock``: a decoder is used by one alignment at a time.
     """
     from pocketsphinx import Decoder
 
     key = tuple(sorted(extra.items()))
     if key not in _decoders:
-        hmm, dic, _ = _model()
+        hmm, _, _ = _model()
         # No dither here: _pcm16 dithers the samples itself (seeded, so every stretch of a
         # recording gets the same noise whichever process or call aligns it).
         _decoders[key] = Decoder(
             hmm=hmm,
-            dict=dic,
+            dict=os.devnull,
             samprate=RECOGNIZER_RATE,
             loglevel="FATAL",
             dither=False,
             **extra,
         )
     return _decoders[key]
+
+
+@functools.cache
+def _cmudict_text() -> str:
+    return Path(_model()[1]).read_text(encoding="utf-8")
+
+
+def cmudict_entries(words: Iterable[str]) -> list[tuple[str, str]]:
+    """CMUdict's ``(name, ARPAbet)`` entries for ``words``, every variant (``read``,
+    ``read(2)``) in the dictionary's order, found in one pass over the file."""
+    wanted = sorted(set(words), key=len, reverse=True)
+    if not wanted:
+        return []
+    pattern = re.compile(
+        r"^(" + "|".join(map(re.escape, wanted)) + r")(\(\d+\))? ([^\n]+)$", re.MULTILINE
+    )
+    return [(m[1] + (m[2] or ""), m[3].strip()) for m in pattern.finditer(_cmudict_text())]
 
 
 def _pcm16(samples: np.ndarray, sample_rate: int) -> tuple[bytes, float]:
@@ -137,14 +161,20 @@ _g2p_added: dict[str, str] = {}
 
 
 def _lexicon(decoder, words: list[str]) -> list[str]:  # type: ignore[no-untyped-def]
-    """Make sure every word has a pronunciation; return the ones added by G2P now."""
+    """Give the decoder every word of ``words`` it lacks: all CMUdict variants, else a G2P
+    pronunciation; return the ones added by G2P now."""
+    missing = [w for w in dict.fromkeys(words) if decoder.lookup_word(w) is None]
+    entries = cmudict_entries(missing)
+    known = {name.split("(")[0] for name, _ in entries}
     added = []
-    for w in dict.fromkeys(words):
-        if decoder.lookup_word(w) is None:
+    for w in missing:
+        if w not in known:
             if w not in _g2p_added:
                 _g2p_added[w] = " ".join(g2p(w))
-            decoder.add_word(w, _g2p_added[w], True)
+            entries.append((w, _g2p_added[w]))
             added.append(w)
+    for k, (name, pron) in enumerate(entries):
+        decoder.add_word(name, pron, k == len(entries) - 1)
     return added
 
 

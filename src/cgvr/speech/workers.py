@@ -117,20 +117,19 @@ _worker_lock = threading.Lock()
 
 
 def enabled(parallel: bool | None, seconds: float) -> bool:
-    """Whether to use the worker: ``parallel`` if given, else long audio on ≥ 2 cores of which
-    about one is idle (1-minute load average ≤ cores − 1: on a saturated machine a second
-    process only competes with this one)."""
+    """Whether to use the worker: ``parallel`` if given, else long audio on ≥ 2 cores.
+
+    Not gated on the machine's load: the scheduler shares cores between processes, so two
+    processes get more of a busy machine than one (measured on 2 cores at load 7–8: 66 s of
+    speech in 1.98 s with the worker, 2.93 s without). Where every core already runs one
+    analysis (``cgvr batch``), ``CGVR_SPEECH_WORKERS=0`` turns it off.
+    """
     if os.environ.get("CGVR_SPEECH_WORKERS", "").strip() == "0":
         return False
     if parallel is not None:
         return parallel
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    cores = cores or 1
-    try:
-        busy = os.getloadavg()[0]
-    except OSError:
-        busy = 0.0
-    return cores >= 2 and seconds >= MIN_SECONDS and busy <= cores - 1
+    return (cores or 1) >= 2 and seconds >= MIN_SECONDS
 
 
 def get(parallel: bool | None, seconds: float) -> Worker | None:
