@@ -15,72 +15,16 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 from cgvr.core.errors import InputError, MissingDependencyError
 from cgvr.core.progress import ProgressFn, report
+from cgvr.core.raster import rasterize
 from cgvr.core.transforms import euler_to_matrix
 from cgvr.face.avatar import Avatar, avatar_weights, load_avatar
 from cgvr.face.profile import VisemeProfile
 from cgvr.face.synth import FaceAnimation
 
 BACKGROUND = (236, 234, 230)
-
-
-@njit(cache=True)
-def _raster(
-    xy: np.ndarray, z: np.ndarray, col: np.ndarray, tri: np.ndarray, img: np.ndarray
-) -> None:  # pragma: no cover - compiled
-    """Z-buffered (larger z = nearer), Gouraud-coloured triangles into ``img`` (H, W, 3)."""
-    h, w = img.shape[0], img.shape[1]
-    zbuf = np.full((h, w), -np.inf)
-    for t in range(tri.shape[0]):
-        i0, i1, i2 = tri[t, 0], tri[t, 1], tri[t, 2]
-        x0, y0 = xy[i0, 0], xy[i0, 1]
-        x1, y1 = xy[i1, 0], xy[i1, 1]
-        x2, y2 = xy[i2, 0], xy[i2, 1]
-        area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-        if abs(area) < 1e-12:
-            continue
-        xa = max(int(np.floor(min(x0, x1, x2))), 0)
-        xb = min(int(np.ceil(max(x0, x1, x2))), w - 1)
-        ya = max(int(np.floor(min(y0, y1, y2))), 0)
-        yb = min(int(np.ceil(max(y0, y1, y2))), h - 1)
-        inv = 1.0 / area
-        for py in range(ya, yb + 1):
-            cy = py + 0.5
-            for px in range(xa, xb + 1):
-                cx = px + 0.5
-                b0 = ((x1 - cx) * (y2 - cy) - (x2 - cx) * (y1 - cy)) * inv
-                b1 = ((x2 - cx) * (y0 - cy) - (x0 - cx) * (y2 - cy)) * inv
-                b2 = 1.0 - b0 - b1
-                if b0 < 0.0 or b1 < 0.0 or b2 < 0.0:
-                    continue
-                zz = b0 * z[i0] + b1 * z[i1] + b2 * z[i2]
-                if zz <= zbuf[py, px]:
-                    continue
-                zbuf[py, px] = zz
-                for c in range(3):
-                    v = b0 * col[i0, c] + b1 * col[i1, c] + b2 * col[i2, c]
-                    img[py, px, c] = min(max(int(v * 255.0 + 0.5), 0), 255)
-
-
-@njit(cache=True)
-def _half(img: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """2×2 box average of an (2H, 2W, 3) uint8 image."""
-    h, w = img.shape[0] // 2, img.shape[1] // 2
-    out = np.empty((h, w, 3), dtype=np.uint8)
-    for y in range(h):
-        for x in range(w):
-            for c in range(3):
-                v = (
-                    np.int32(img[2 * y, 2 * x, c])
-                    + img[2 * y + 1, 2 * x, c]
-                    + img[2 * y, 2 * x + 1, c]
-                    + img[2 * y + 1, 2 * x + 1, c]
-                )
-                out[y, x, c] = (v + 2) >> 2
-    return out
 
 
 class HeadRenderer:
@@ -119,6 +63,7 @@ class HeadRenderer:
             head_w = (w * (j == names.index("Head"))).sum(1)
         self.head_w = head_w
         self.light = np.array([0.3, 0.4, 1.0]) / np.linalg.norm([0.3, 0.4, 1.0])
+        self.background = np.broadcast_to(np.array(BACKGROUND) / 255.0, (size, size, 3))
 
     def positions(self, weights: np.ndarray, head: np.ndarray | None = None) -> np.ndarray:
         """Morphed (and head-turned) view vertices for one frame's weights over all morphs."""
@@ -142,15 +87,11 @@ class HeadRenderer:
         vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
         shade = 0.35 + 0.65 * np.clip(vn @ self.light, 0.0, 1.0)
         col = self.colors * shade[:, None]
-        big = 2 * self.size
-        scale = big / (2 * self.half)
-        sx = big / 2 + (p[:, 0] - self.centre[0]) * scale
-        sy = big / 2 - (p[:, 1] - self.centre[1]) * scale
-        xy = np.stack([sx, sy], 1)
-        img = np.empty((big, big, 3), dtype=np.uint8)
-        img[:] = BACKGROUND
-        _raster(xy, p[:, 2], col, t, img)
-        return _half(img)
+        n = self.size
+        scale = n / (2 * self.half)
+        sx = n / 2 + (p[:, 0] - self.centre[0]) * scale
+        sy = n / 2 - (p[:, 1] - self.centre[1]) * scale
+        return rasterize(np.stack([sx, sy], 1), -p[:, 2], col, t, self.background, supersample=2)
 
 
 def _umask() -> int:

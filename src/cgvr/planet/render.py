@@ -14,13 +14,13 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numba
 import numpy as np
 from PIL import Image
 
 from cgvr.core.errors import InputError, TooLargeError
 from cgvr.core.io import write_bytes_atomic
 from cgvr.core.mesh import compute_vertex_normals
+from cgvr.core.raster import rasterize
 
 MAX_RENDER_SIZE = 4096
 
@@ -69,49 +69,6 @@ def camera_matrix(view: View) -> np.ndarray:
     return np.column_stack([np.stack([right, up, back]), -np.stack([right, up, back]) @ eye])
 
 
-@numba.njit(cache=True)
-def _raster(
-    sx: np.ndarray,
-    sy: np.ndarray,
-    sz: np.ndarray,
-    shade: np.ndarray,
-    faces: np.ndarray,
-    w: int,
-    h: int,
-    img: np.ndarray,
-    depth: np.ndarray,
-) -> None:
-    for f in range(faces.shape[0]):
-        a = faces[f, 0]
-        b = faces[f, 1]
-        c = faces[f, 2]
-        ax, ay = sx[a], sy[a]
-        bx, by = sx[b], sy[b]
-        cx, cy = sx[c], sy[c]
-        area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-        if area <= 0.0:  # back face (screen y down flips the sign: we keep y up here)
-            continue
-        x0 = max(math.floor(min(ax, bx, cx)), 0)
-        x1 = min(math.ceil(max(ax, bx, cx)), w - 1)
-        y0 = max(math.floor(min(ay, by, cy)), 0)
-        y1 = min(math.ceil(max(ay, by, cy)), h - 1)
-        inv = 1.0 / area
-        for py in range(y0, y1 + 1):
-            fy = py + 0.5
-            for px in range(x0, x1 + 1):
-                fx = px + 0.5
-                w0 = ((bx - fx) * (cy - fy) - (by - fy) * (cx - fx)) * inv
-                w1 = ((cx - fx) * (ay - fy) - (cy - fy) * (ax - fx)) * inv
-                w2 = 1.0 - w0 - w1
-                if w0 < 0.0 or w1 < 0.0 or w2 < 0.0:
-                    continue
-                z = w0 * sz[a] + w1 * sz[b] + w2 * sz[c]
-                if z < depth[py, px]:
-                    depth[py, px] = z
-                    for k in range(3):
-                        img[py, px, k] = w0 * shade[a, k] + w1 * shade[b, k] + w2 * shade[c, k]
-
-
 def render_globe(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -140,26 +97,12 @@ def render_globe(
     shade = colors[:, :3] * (view.ambient + (1.0 - view.ambient) * lambert)[:, None]
     f = 0.5 * n / math.tan(math.radians(view.fov) / 2.0)
     zc = -cam[:, 2]  # distance in front of the camera
-    sx = n / 2.0 + f * cam[:, 0] / zc
-    sy = n / 2.0 + f * cam[:, 1] / zc  # y up; flipped when converting to an image
-    img = np.empty((n, n, 3), dtype=np.float64)
-    img[:] = np.asarray(view.background, dtype=np.float64) / 255.0
-    depth = np.full((n, n), np.inf)
-    _raster(
-        sx,
-        sy,
-        zc.copy(),
-        np.ascontiguousarray(shade),
-        np.ascontiguousarray(faces),
-        n,
-        n,
-        img,
-        depth,
+    sx = size / 2.0 + (f / ss) * cam[:, 0] / zc
+    sy = size / 2.0 - (f / ss) * cam[:, 1] / zc  # image rows go down
+    background = np.broadcast_to(np.asarray(view.background) / 255.0, (size, size, 3))
+    return rasterize(
+        np.stack([sx, sy], 1), zc, shade, faces, background, supersample=ss, cull_back=True
     )
-    img = img[::-1]
-    if ss > 1:
-        img = img.reshape(size, ss, size, ss, 3).mean(axis=(1, 3))
-    return np.round(np.clip(img, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
 def write_render(path: str | Path, image: np.ndarray) -> Path:
