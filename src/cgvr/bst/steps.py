@@ -11,7 +11,7 @@ A generator must be run to its end for the tree to be in its final state (:func:
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -178,6 +178,35 @@ def _side_name(side: str) -> str:
     return "left" if side == "L" else "right"
 
 
+def _compare_steps(
+    ctx: _Ctx,
+    fn: str,
+    key: int,
+    node: _Node,
+    call: Frame,
+    go: str,
+    into: Callable[[_Node, str, _Node | None], str],
+    equal: str,
+) -> Generator[Step, None, str]:
+    """``if (key < tree->data) … else if (key > tree->data) …``, the descent the three keyed
+    functions share (paper §3 B–D): a step for each comparison made and, when one holds, the
+    step into that child. ``go`` says what the true comparison leads to (``{side}``: left or
+    right), ``into`` narrates the step into the child, ``equal`` ends the narration of the
+    second false comparison (``{key}``, ``{node}``). Returns "L", "R", or "=" when equal."""
+    for side, sym, kind, line in (("L", "<", "less", "left"), ("R", ">", "greater", "right")):
+        child = node.left if side == "L" else node.right
+        cmp = f"{key} {sym} {node.key}"
+        if key < node.key if side == "L" else key > node.key:
+            text = f"{cmp}: {go.format(side=_side_name(side))}"
+            yield ctx.step(f"{fn}.{kind}", text, call, [node], compare=cmp)
+            text = into(node, _side_name(side), child)
+            yield ctx.step(f"{fn}.{line}", text, call, [node, child], edge=(node, child))
+            return side
+        end = "." if side == "L" else equal.format(key=key, node=node.key)
+        yield ctx.step(f"{fn}.{kind}", f"{cmp} is false{end}", call, [node], compare=cmp)
+    return "="
+
+
 def insert_steps(tree: BST, key: int) -> Iterator[Step]:
     """Insert ``key`` (paper §3 B): compare down to an empty spot, link a new node there."""
     key = check_key(key)
@@ -207,58 +236,23 @@ def insert_steps(tree: BST, key: int) -> Iterator[Step]:
         yield ctx.step(
             "insert.null", f"Visit {node.key}: not empty, so compare {key} with it.", call, [node]
         )
-        if key < node.key:
-            yield ctx.step(
-                "insert.less",
-                f"{key} < {node.key}: go to the left child.",
-                call,
-                [node],
-                compare=f"{key} < {node.key}",
-            )
-            yield ctx.step(
-                "insert.left",
-                f"Insert {key} into the left subtree of {node.key}"
-                + (" (empty)." if node.left is None else f" (rooted at {node.left.key})."),
-                call,
-                [node, node.left],
-                edge=(node, node.left),
-            )
-            path.append((node, call))
-            parent, side, node = node, "L", node.left
-            continue
-        yield ctx.step(
-            "insert.less",
-            f"{key} < {node.key} is false.",
+        went = yield from _compare_steps(
+            ctx,
+            "insert",
+            key,
+            node,
             call,
-            [node],
-            compare=f"{key} < {node.key}",
+            "go to the {side} child.",
+            lambda n, side, child: (
+                f"Insert {key} into the {side} subtree of {n.key}"
+                + (" (empty)." if child is None else f" (rooted at {child.key}).")
+            ),
+            ": {key} is already in the tree.",
         )
-        if key > node.key:
-            yield ctx.step(
-                "insert.greater",
-                f"{key} > {node.key}: go to the right child.",
-                call,
-                [node],
-                compare=f"{key} > {node.key}",
-            )
-            yield ctx.step(
-                "insert.right",
-                f"Insert {key} into the right subtree of {node.key}"
-                + (" (empty)." if node.right is None else f" (rooted at {node.right.key})."),
-                call,
-                [node, node.right],
-                edge=(node, node.right),
-            )
+        if went != "=":
             path.append((node, call))
-            parent, side, node = node, "R", node.right
+            parent, side, node = node, went, node.left if went == "L" else node.right
             continue
-        yield ctx.step(
-            "insert.greater",
-            f"{key} > {node.key} is false: {key} is already in the tree.",
-            call,
-            [node],
-            compare=f"{key} > {node.key}",
-        )
         if tree.count_duplicates:
             yield ctx.step(
                 "insert.dup", "Duplicates are counted: add one to this node's count.", call, [node]
@@ -299,54 +293,19 @@ def search_steps(tree: BST, key: int) -> Iterator[Step]:
             )
             return
         yield ctx.step("search.null", f"Visit {node.key}: not empty.", call, [node])
-        if key < node.key:
-            yield ctx.step(
-                "search.less",
-                f"{key} < {node.key}: search the left subtree.",
-                call,
-                [node],
-                compare=f"{key} < {node.key}",
-            )
-            yield ctx.step(
-                "search.left",
-                f"Call search on the left child of {node.key}.",
-                call,
-                [node, node.left],
-                edge=(node, node.left),
-            )
-            parent, node = node, node.left
-            continue
-        yield ctx.step(
-            "search.less",
-            f"{key} < {node.key} is false.",
+        went = yield from _compare_steps(
+            ctx,
+            "search",
+            key,
+            node,
             call,
-            [node],
-            compare=f"{key} < {node.key}",
+            "search the {side} subtree.",
+            lambda n, side, child: f"Call search on the {side} child of {n.key}.",
+            ": so {key} = {node}.",
         )
-        if key > node.key:
-            yield ctx.step(
-                "search.greater",
-                f"{key} > {node.key}: search the right subtree.",
-                call,
-                [node],
-                compare=f"{key} > {node.key}",
-            )
-            yield ctx.step(
-                "search.right",
-                f"Call search on the right child of {node.key}.",
-                call,
-                [node, node.right],
-                edge=(node, node.right),
-            )
-            parent, node = node, node.right
+        if went != "=":
+            parent, node = node, node.left if went == "L" else node.right
             continue
-        yield ctx.step(
-            "search.greater",
-            f"{key} > {node.key} is false: so {key} = {node.key}.",
-            call,
-            [node],
-            compare=f"{key} > {node.key}",
-        )
         yield ctx.step("search.found", f"Found {key}: return this node.", call, [node])
         return
 
@@ -420,56 +379,20 @@ def _delete_steps(
             )
             break
         yield ctx.step("delete.null", f"Visit {node.key}: not empty.", call, [node])
-        if target < node.key:
-            yield ctx.step(
-                "delete.less",
-                f"{target} < {node.key}: delete from the left subtree.",
-                call,
-                [node],
-                compare=f"{target} < {node.key}",
-            )
-            yield ctx.step(
-                "delete.left",
-                f"Call deleteNode on the left child of {node.key}.",
-                call,
-                [node, node.left],
-                edge=(node, node.left),
-            )
-            path.append((node, call))
-            parent, side, node = node, "L", node.left
-            continue
-        yield ctx.step(
-            "delete.less",
-            f"{target} < {node.key} is false.",
+        went = yield from _compare_steps(
+            ctx,
+            "delete",
+            target,
+            node,
             call,
-            [node],
-            compare=f"{target} < {node.key}",
+            "delete from the {side} subtree.",
+            lambda n, side, child: f"Call deleteNode on the {side} child of {n.key}.",
+            ": found {key}, the node to delete.",
         )
-        if target > node.key:
-            yield ctx.step(
-                "delete.greater",
-                f"{target} > {node.key}: delete from the right subtree.",
-                call,
-                [node],
-                compare=f"{target} > {node.key}",
-            )
-            yield ctx.step(
-                "delete.right",
-                f"Call deleteNode on the right child of {node.key}.",
-                call,
-                [node, node.right],
-                edge=(node, node.right),
-            )
+        if went != "=":
             path.append((node, call))
-            parent, side, node = node, "R", node.right
+            parent, side, node = node, went, node.left if went == "L" else node.right
             continue
-        yield ctx.step(
-            "delete.greater",
-            f"{target} > {node.key} is false: found {target}, the node to delete.",
-            call,
-            [node],
-            compare=f"{target} > {node.key}",
-        )
         key = node.key
         if node.count > 1:
             yield ctx.step("delete.dup", f"{key} is in the tree {node.count} times.", call, [node])
