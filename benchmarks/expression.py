@@ -43,6 +43,7 @@ from cgvr.expression import (
     classify_many,
     default_templates,
     evaluate,
+    evaluate_adaptive,
     generate_set,
     interocular,
     learn_point_weights,
@@ -120,7 +121,13 @@ def landmark_rows(shared: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def recognition_rows(samples: list[Any]) -> tuple[list[dict[str, Any]], Templates, list[Any]]:
+def recognition_rows(
+    samples: list[Any], tables: list[str] | None = None
+) -> tuple[list[dict[str, Any]], Templates, list[Any]]:
+    """Per-class rates on held-out identities (split seed 0, 30 % of the identities): the
+    paper's templates as trained, and adapted to each new person on one neutral frame
+    (:func:`evaluate_adaptive`; that frame is not tested). ``tables`` receives the confusion
+    matrices."""
     train, test = by_identity_split(samples, 0.3, 0)
     qtr = normalize_points(np.stack([s.points for s in train]))
     qte = normalize_points(np.stack([s.points for s in test]))
@@ -141,6 +148,20 @@ def recognition_rows(samples: list[Any]) -> tuple[list[dict[str, Any]], Template
                 True,
             )
         )
+    ad = evaluate_adaptive(t, test, shots="neutral", method="template, adapted on 1 neutral frame")
+    for c in CLASSES:
+        rows.append(
+            row(
+                f"rate {c}, paper's adaptive templates (1 neutral frame a person), {n_id} held-out",
+                "%",
+                100 * ad.rates[c],
+                "paper's floor (60-90 %)",
+                60.0,
+                True,
+            )
+        )
+    if tables is not None:
+        tables += [ev.table(), ad.table()]
     tw = with_weights(t, learn_point_weights(qtr, ltr, t))
     tf = train_templates(list(zip(qtr, ltr, strict=True)), points="full", normalized=True)
     lin = train_linear(qtr, ltr)
@@ -159,6 +180,27 @@ def recognition_rows(samples: list[Any]) -> tuple[list[dict[str, Any]], Template
             100 * min(ev.rates.values()),
             "paper's floor",
             60.0,
+            True,
+        )
+    )
+    rows.append(
+        row(
+            "worst class rate, paper's adaptive templates (1 neutral frame a person)",
+            "%",
+            100 * min(ad.rates.values()),
+            "paper's floor",
+            60.0,
+            True,
+        )
+    )
+    rows.append(
+        row(
+            f"overall rate, adaptive templates (1 neutral frame a person, {int(ad.confusion.sum())}"
+            " faces)",
+            "%",
+            100 * ad.accuracy,
+            "paper's mid-range",
+            75.0,
             True,
         )
     )
@@ -234,32 +276,140 @@ def london_rows(shared: Path, base: Templates) -> list[dict[str, Any]]:
     ]
 
 
-def speed_rows(
-    samples: list[Any], seconds: float, modes: tuple[bool, ...] = (True, False)
-) -> list[dict[str, Any]]:
+def _test_frame(samples: list[Any], shift: int = 0) -> np.ndarray:
+    """A 640×480 frame with one generated face (300 px) on a grey background."""
     import cv2
 
     from cgvr.expression import load_image
 
     img = load_image(samples[0].file)
     frame = np.zeros((480, 640, 3), np.uint8) + 90
-    face = cv2.resize(img, (300, 300))
-    frame[90:390, 170:470] = face
+    x = 170 + shift
+    frame[90:390, x : x + 300] = cv2.resize(img, (300, 300))
+    return frame
+
+
+def _cpu() -> float:
+    """CPU seconds of this process, all threads (MediaPipe's calculator threads included)."""
+    return time.process_time()
+
+
+def speed_rows(
+    samples: list[Any], seconds: float, modes: tuple[bool, ...] = (True, False)
+) -> list[dict[str, Any]]:
+    """Wall fps and CPU ms a frame, detection + classification on a 640×480 frame.
+
+    Wall fps depends on the machine's load (2 shared cores here); CPU ms a frame does not:
+    1000 / CPU ms is the frame rate one free core sustains."""
+    frame = _test_frame(samples)
     rows = []
     for video in modes:
         rec = Recognizer(default_templates("basic"))
         rec.classify_image(frame, max_faces=1, video=video)  # warm up (graph + model load)
-        n, t0 = 0, time.perf_counter()
+        n, t0, c0 = 0, time.perf_counter(), _cpu()
         while time.perf_counter() - t0 < seconds:
             out = rec.classify_image(frame, max_faces=1, video=video)
             n += 1
-        fps = n / (time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        cpu_ms = 1000 * (_cpu() - c0) / n
         assert out, "the benchmark frame lost its face"
         mode = "video (tracking)" if video else "per image (detector every frame)"
         rows.append(
-            row(f"fps, detect + classify 640×480, {mode}", "fps", fps, "issue's goal", 30.0, True)
-        )
+            row(f"fps, detect + classify 640×480, {mode}", "fps", n / wall, "issue's goal", 30.0,
+                True)
+        )  # fmt: skip
+        rows.append(
+            row(f"CPU ms a frame, detect + classify 640×480, {mode}", "ms", cpu_ms,
+                "30 fps budget (1 core)", 1000 / 30, False)
+        )  # fmt: skip
     return rows
+
+
+def profile_rows(samples: list[Any], frames: int = 60) -> list[dict[str, Any]]:
+    """CPU ms a frame of each stage of the video path (640×480, tracking mode)."""
+    from cgvr.expression import detect as det
+    from cgvr.expression import draw_faces
+    from cgvr.expression.method import classify as classify_points
+    from cgvr.expression.recognize import Mp4Writer, open_video
+
+    frame = _test_frame(samples)
+    rec = Recognizer(default_templates("basic"))
+    faces = rec.classify_image(frame, max_faces=1, video=True)
+    mesh = det._face_mesh(False, 1)
+    lut = det.intensity_lut(frame)
+    work = det.normalize_intensity(frame, lut)
+    res = mesh.process(work)
+    lm = res.multi_face_landmarks[0].landmark
+    pts68 = faces[0].landmarks.points
+
+    def cpu_ms(fn: Any, n: int = frames) -> float:
+        c0 = _cpu()
+        for _ in range(n):
+            fn()
+        return 1000 * (_cpu() - c0) / n
+
+    with tempfile.TemporaryDirectory() as tmp:
+        w = Mp4Writer(Path(tmp) / "v.mp4", 640, 480, 30.0)
+        for k in range(frames):
+            w.write(_test_frame(samples, (k % 20) - 10))
+        w.close()
+        _, it = open_video(Path(tmp) / "v.mp4")
+        c0 = _cpu()
+        n = sum(1 for _ in it)
+        decode = 1000 * (_cpu() - c0) / max(n, 1)
+    stages = {
+        "intensity table (every 15th frame in video)": cpu_ms(lambda: det.intensity_lut(frame)),
+        "intensity lookup": cpu_ms(lambda: det.normalize_intensity(frame, lut)),
+        "face mesh (MediaPipe, tracking)": cpu_ms(lambda: mesh.process(work)),
+        "468 points → array → canonical 68": cpu_ms(
+            lambda: np.fromiter((v for p in lm for v in (p.x, p.y)), np.float64, 936)
+        ),
+        "normalize + seven template distances": cpu_ms(
+            lambda: classify_points(pts68, rec.templates)
+        ),
+        "draw points + label": cpu_ms(lambda: draw_faces(frame, faces)),
+        "video decode (pipe read; ffmpeg runs in its own process)": decode,
+    }
+    return [
+        row(f"profile, CPU ms a frame: {k}", "ms", v, "30 fps budget (1 core)", 1000 / 30, False)
+        for k, v in stages.items()
+    ]
+
+
+def video_rows(samples: list[Any], frames: int = 150) -> list[dict[str, Any]]:
+    """A 640×480 MP4 end to end: decode → face mesh → classify → smooth → draw → encode MP4 +
+    CSV (:func:`process_frames`, the three stages overlapped), wall fps and CPU ms a frame
+    (this process + the ffmpeg decoder and encoder processes)."""
+    import resource
+
+    from cgvr.expression import process_frames
+    from cgvr.expression.recognize import Mp4Writer, open_video
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "in.mp4"
+        w = Mp4Writer(src, 640, 480, 30.0)
+        for k in range(frames):
+            w.write(_test_frame(samples, round(20 * np.sin(k / 10))))
+        w.close()
+        rec = Recognizer(default_templates("basic"))
+        rec.classify_image(_test_frame(samples), max_faces=1, video=True)  # warm up
+        ch0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        (wd, ht, fps, _), it = open_video(src)
+        t0, c0 = time.perf_counter(), _cpu()
+        res = process_frames(it, rec, fps=fps, csv_path=Path(tmp) / "f.csv",
+                             mp4_path=Path(tmp) / "out.mp4", size=(wd, ht))  # fmt: skip
+        wall = time.perf_counter() - t0
+        cpu = _cpu() - c0
+        ch1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        child = (ch1.ru_utime + ch1.ru_stime) - (ch0.ru_utime + ch0.ru_stime)
+    k = int(res["frames"])
+    assert k == frames and int(res["frames_with_face"]) >= frames * 0.9
+    return [
+        row("fps, 640×480 MP4 → labels + CSV + annotated MP4 (end to end)", "fps", k / wall,
+            "issue's goal", 30.0, True),
+        row("CPU ms a frame, MP4 end to end (ours + ffmpeg decode/encode)", "ms",
+            1000 * (cpu + child) / k, "30 fps budget (1 core)", 1000 / 30, False),
+    ]  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -285,12 +435,15 @@ def main(argv: list[str] | None = None) -> int:
                 True,
             )
         ]
-        rec_rows, base, test = recognition_rows(samples)
+        tables: list[str] = []
+        rec_rows, base, test = recognition_rows(samples, tables)
         rows += rec_rows
         rows += adaptation_rows(base, test)
         rows += london_rows(a.data, default_templates("basic"))
         rows += landmark_rows(a.data)
         rows += speed_rows(samples, 1.0 if a.quick else 4.0)
+        rows += profile_rows(samples, 20 if a.quick else 100)
+        rows += video_rows(samples, 30 if a.quick else 150)
     rows.append(
         row(
             "render + detect a generated face",
@@ -305,13 +458,20 @@ def main(argv: list[str] | None = None) -> int:
         json.dump(rows, sys.stdout, indent=1)
         sys.stdout.write("\n")
         return 0
+    import os
+
     w = max(len(r["figure"]) for r in rows)
+    print(f"1-minute load {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
+          f"generated set seed 7, {ids} identities, split seed 0")  # fmt: skip
     print(f"{'figure'.ljust(w)}  {'ours':>9}  {'anchor':>9}  ratio  unit  anchor is")
     for r in rows:
         print(
             f"{r['figure'].ljust(w)}  {r['ours']:9.3f}  {r['anchor_value']:9.3f}  "
             f"{r['ratio']:5.2f}  {r['unit']:4s}  {r['anchor']}"
         )
+    for t in tables:
+        print()
+        print(t)
     return 0
 
 

@@ -220,8 +220,66 @@ def test_demo_runs_out_of_the_box(capsys) -> None:
     doc = json.loads(out)
     assert code == 0 and set(doc["methods"]) == {"template", "weighted", "linear"}
     assert doc["methods"]["template"]["accuracy"] > 0.45
+    ad = doc["adaptive_on_neutral"]
+    assert set(ad["rates"]) == set(doc["methods"]["template"]["rates"])
+    assert ad["faces"] == doc["test"] - 4  # one neutral calibration frame a held-out person
+
+
+def test_evaluate_adaptive_on_neutral(capsys) -> None:
+    code, out, _ = run(capsys, "evaluate", "--adapt-on", "neutral", "--json")
+    doc = json.loads(out)
+    assert code == 0 and "adapted on their first neutral frame" in doc["note"]
+    assert doc["method"] == "template, adapted"
+    code, _, err = run(capsys, "evaluate", "--adapt-on", "neutral", "--method", "linear")
+    assert code == 2 and "adapts templates" in err
+    code, _, err = run(capsys, "evaluate", "--adapt-on", "bored")
+    assert code == 2 and "unknown expression" in err
 
 
 def test_webcam_absent_is_a_clear_error(capsys) -> None:
     code, _, err = run(capsys, "classify", "--webcam", "57")
     assert code == 2 and "no camera 57" in err
+
+
+def test_webcam_path_through_a_capture_source(capsys, tmp_path, shots) -> None:
+    """No camera here: the --webcam code path (OpenCV VideoCapture → frames → smoothing → CSV /
+    MP4) fed by a video file that OpenCV opens like a device; its per-frame labels agree with
+    the video-file path's (imageio/ffmpeg decoding)."""
+    import csv
+
+    from cgvr.expression.recognize import Mp4Writer, open_video
+
+    w = Mp4Writer(tmp_path / "cam.mp4", 256, 256, 10.0)
+    for f in shots[:3]:
+        for _ in range(3):
+            w.write(load_image(f))
+    w.close()
+    code, out, err = run(
+        capsys,
+        "classify",
+        "--webcam",
+        str(tmp_path / "cam.mp4"),
+        "--frames",
+        "8",
+        "--csv",
+        str(tmp_path / "live.csv"),
+        "-o",
+        str(tmp_path / "live.mp4"),
+        "--json",
+    )
+    assert code == 0, err
+    res = json.loads(out)
+    assert res["frames"] == 8 and res["frames_with_face"] >= 7
+    live = list(csv.DictReader((tmp_path / "live.csv").open()))
+    assert len(live) == 8
+    (_, _, _, _), frames = open_video(tmp_path / "live.mp4")
+    assert sum(1 for _ in frames) == 8
+    code, _, _ = run(
+        capsys, "classify", str(tmp_path / "cam.mp4"), "--csv", str(tmp_path / "f.csv")
+    )
+    assert code == 0
+    ref = list(csv.DictReader((tmp_path / "f.csv").open()))[:8]
+    same = sum(a["label"] == b["label"] for a, b in zip(live, ref, strict=True))
+    assert same >= 6
+    code, _, err = run(capsys, "classify", "--webcam", str(tmp_path / "nothing.mp4"))
+    assert code == 2 and "cannot open the camera or stream" in err

@@ -28,7 +28,7 @@ from cgvr.expression import (
     with_weights,
 )
 from cgvr.expression.method import EYE_LEFT_AT, EYE_RIGHT_AT
-from cgvr.expression.points import EYE_LEFT, EYE_RIGHT
+from cgvr.expression.points import EYE_LEFT
 
 
 @pytest.fixture(scope="module")
@@ -45,10 +45,26 @@ def _face(rng: np.random.Generator) -> np.ndarray:
 
 
 def test_normalization_puts_the_eye_centres_on_the_frame_points() -> None:
+    """Eye centre = the midpoint of the eye's corners (36/39, 42/45)."""
     rng = np.random.default_rng(1)
     q = normalize_points(_face(rng) * 3.1 + 40)
-    assert np.allclose(q[list(EYE_LEFT)].mean(axis=0), EYE_LEFT_AT, atol=1e-9)
-    assert np.allclose(q[list(EYE_RIGHT)].mean(axis=0), EYE_RIGHT_AT, atol=1e-9)
+    assert np.allclose((q[36] + q[39]) / 2, EYE_LEFT_AT, atol=1e-9)
+    assert np.allclose((q[42] + q[45]) / 2, EYE_RIGHT_AT, atol=1e-9)
+    # with a corner missing, the lid contour's mean stands in for that eye
+    p = _face(rng)
+    p[39] = np.nan
+    q = normalize_points(p)
+    assert np.allclose(np.nanmean(q[list(EYE_LEFT)], axis=0), EYE_LEFT_AT, atol=1e-9)
+
+
+def test_lid_motion_does_not_move_the_frame() -> None:
+    """AU5 (upper lids up) changes the lid points only: every other point stays put."""
+    p = _face(np.random.default_rng(4))
+    wide = p.copy()
+    wide[[37, 38, 43, 44]] += [0.0, -4.0]
+    diff = np.linalg.norm(normalize_points(wide) - normalize_points(p), axis=1)
+    moved = [37, 38, 43, 44]
+    assert np.delete(diff, moved).max() < 1e-9 and diff[moved].min() > 1
 
 
 @settings(max_examples=40, deadline=None)
@@ -179,6 +195,8 @@ def test_templates_file_round_trip_and_bad_files(tmp_path, faces) -> None:
     other = dict(doc, point_set="basic")  # indices of "full" under the name "basic"
     with pytest.raises(InputError, match="another point"):
         templates_from_dict(other)
+    with pytest.raises(InputError, match="retrain"):  # normalized on the lid contour
+        templates_from_dict(dict(doc, version=1))
     bad = dict(doc, templates={"anger": [[1, 2]], "neutral": [[1, 2]]})
     with pytest.raises(InputError, match="shape"):
         templates_from_dict(bad)
@@ -198,3 +216,27 @@ def test_bad_points_and_labels() -> None:
         train_templates([(np.zeros((68, 2)), "bored")])
     with pytest.raises(InputError, match="point set"):
         train_templates([], points="half")
+
+
+def test_adaptive_evaluation_matches_a_loop_and_never_tests_the_calibration_frame(faces) -> None:
+    from cgvr.expression import by_identity_split, evaluate_adaptive
+
+    train, test = by_identity_split(faces, 0.3, 0)
+    t = train_templates([(f.points, f.label) for f in train])
+    ev = evaluate_adaptive(t, test, shots="neutral")
+    ref = np.zeros_like(ev.confusion)
+    n_people = 0
+    for ident in sorted({f.identity for f in test}):
+        mine = [f for f in test if f.identity == ident]
+        shot = next(f for f in mine if f.label == "neutral")
+        prof = adapt_templates(t, [(shot.points, "neutral")])
+        n_people += 1
+        for f in mine:
+            if f is shot:
+                continue
+            got = classify(f.points, prof).label
+            ref[ev.classes.index(f.label), ev.classes.index(got)] += 1
+    assert np.array_equal(ev.confusion, ref)
+    assert ev.confusion.sum() == len(test) - n_people
+    with pytest.raises(InputError, match="no person"):
+        evaluate_adaptive(t, [f for f in test if f.label != "neutral"], shots="neutral")

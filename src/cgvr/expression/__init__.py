@@ -34,7 +34,7 @@ from cgvr.expression.detect import (
     load_image,
     normalize_intensity,
 )
-from cgvr.expression.evaluate import Evaluation, evaluate, plot_evaluation
+from cgvr.expression.evaluate import Evaluation, evaluate, evaluate_adaptive, plot_evaluation
 from cgvr.expression.method import (
     CLASSES,
     Classification,
@@ -100,6 +100,7 @@ __all__ = [
     "detect_landmarks",
     "draw_faces",
     "evaluate",
+    "evaluate_adaptive",
     "generate_set",
     "geometric_features",
     "image_from_bytes",

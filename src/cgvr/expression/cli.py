@@ -23,6 +23,7 @@ examples:
   cgvr expression classify --webcam 0 --frames 300 --csv live.csv
   cgvr expression train faces/ -o templates.json --points full --weighted
   cgvr expression evaluate faces/ --templates templates.json --plot figs.png
+  cgvr expression evaluate --adapt-on neutral            # adaptive templates on new people
   cgvr expression adapt my_frames/ --templates templates.json -o me.json
   cgvr expression classify me2.jpg --templates me.json
 
@@ -83,7 +84,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "the 68 points.\n\n" + EXAMPLES,
     )
     p.add_argument("inputs", nargs="*", type=Path, help="images, a folder of images, or a video")
-    p.add_argument("--webcam", type=int, metavar="N", help="read camera N instead of files")
+    p.add_argument(
+        "--webcam",
+        metavar="N|DEVICE|URL",
+        help="read camera N (or a device path such as /dev/video2, or a stream URL that "
+        "OpenCV opens, e.g. rtsp://…) instead of files",
+    )
     p.add_argument("--frames", type=int, default=None, help="stop after this many frames")
     p.add_argument("-o", "--output", type=Path, help="annotated image (.png/.jpg) or video (.mp4)")
     p.add_argument("--csv", type=Path, help="per-frame CSV for video/webcam")
@@ -127,6 +133,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", type=Path, help="write Figs. 4–5 as PNG/SVG/PDF")
     p.add_argument("--source", choices=["detected", "truth", "annotation"], default="detected")
     p.add_argument("--seed", type=int, default=0, help="identity split seed")
+    p.add_argument(
+        "--adapt-on",
+        metavar="EXPRESSION",
+        help="the paper's adaptive templates on new people: adapt to each test person on "
+        "their first frame of this expression (e.g. neutral), test on their other frames",
+    )
     _model_options(p)
 
     p = add_command(
@@ -278,9 +290,12 @@ def _webcam(args: argparse.Namespace, rec: Any) -> int:
 
     from cgvr.expression import process_frames
 
-    cap = cv2.VideoCapture(args.webcam)
+    source: int | str = int(args.webcam) if str(args.webcam).isdigit() else str(args.webcam)
+    cap = cv2.VideoCapture(source)
     if not cap.isOpened():
-        raise InputError(f"no camera {args.webcam} on this machine (is one connected?)")
+        if isinstance(source, int):
+            raise InputError(f"no camera {source} on this machine (is one connected?)")
+        raise InputError(f"cannot open the camera or stream {source!r}")
     w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
     fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
 
@@ -374,7 +389,19 @@ def _evaluate(args: argparse.Namespace) -> int:
         missing = {x.label for x in test} - set(rec.templates.classes)
         if missing:
             raise InputError(f"the templates have no class for {', '.join(sorted(missing))}")
-    ev = evaluate([x.label for x in test], _predict(rec, test), method=args.method)
+    if args.adapt_on:
+        from cgvr.expression import evaluate_adaptive
+
+        if rec.templates is None:
+            raise InputError("--adapt-on adapts templates: use --method template or weighted")
+        ev = evaluate_adaptive(
+            rec.templates, test, shots=args.adapt_on, method=f"{args.method}, adapted"
+        )
+        note = (note + "; " if note else "") + (
+            f"each test person adapted on their first {args.adapt_on} frame (not tested)"
+        )
+    else:
+        ev = evaluate([x.label for x in test], _predict(rec, test), method=args.method)
     if args.plot:
         plot_evaluation(ev, args.plot)
     res = {**ev.to_dict(), "note": note}
@@ -475,6 +502,14 @@ def _demo(args: argparse.Namespace) -> int:
         "after": round(after / max(n, 1), 4),
         "faces": n,
     }
+    from cgvr.expression import evaluate_adaptive
+
+    ev_ad = evaluate_adaptive(base, test, shots="neutral", method="template, adapted on neutral")
+    on_neutral = {
+        "accuracy": round(ev_ad.accuracy, 4),
+        "rates": {k: round(v, 3) for k, v in ev_ad.rates.items()},
+        "faces": int(ev_ad.confusion.sum()),
+    }
     if args.plot:
         plot_evaluation(evs["template"], args.plot)
     if args.output:
@@ -488,6 +523,7 @@ def _demo(args: argparse.Namespace) -> int:
         "test": len(test),
         "methods": rows,
         "adaptation": adapt,
+        "adaptive_on_neutral": on_neutral,
     }
 
     def text() -> str:
@@ -502,6 +538,10 @@ def _demo(args: argparse.Namespace) -> int:
             f"adaptation (one frame a class of a new person): {adapt['before'] * 100:.1f}% → "
             f"{adapt['after'] * 100:.1f}% on {n} faces"
         )
+        lines.append(
+            "adaptive templates, each new person adapted on one neutral frame (not tested):"
+        )
+        lines.append(ev_ad.table())
         return "\n".join(lines)
 
     emit(args, res, text)

@@ -96,20 +96,45 @@ def load_image(path: str | os.PathLike[str]) -> np.ndarray:
     return image_from_bytes(p.read_bytes(), name=str(p))
 
 
-def normalize_intensity(image: np.ndarray) -> np.ndarray:
-    """§3.2's uniform intensity: stretch the luminance's 1st–99th percentile to 0–255 (one
-    lookup table for all three channels, so colours keep their ratios), so dark and washed-out
-    pictures reach the detector alike. Percentiles come from every 4th pixel (speed)."""
+def intensity_lut(image: np.ndarray) -> np.ndarray | None:
+    """The lookup table of :func:`normalize_intensity` for this picture (None = leave it)."""
     img = np.asarray(image, dtype=np.uint8)
     sub = img[::4, ::4].reshape(-1, 3).astype(np.float32)
     lum = sub @ np.array([0.299, 0.587, 0.114], dtype=np.float32)
     lo, hi = np.percentile(lum, [1.0, 99.0])
     if hi - lo < 8.0 or (lo < 3.0 and hi > 252.0):
-        return img
+        return None
     lut = np.clip((np.arange(256, dtype=np.float32) - lo) * (255.0 / (hi - lo)), 0, 255)
+    return lut.astype(np.uint8)
+
+
+def normalize_intensity(image: np.ndarray, lut: np.ndarray | None = None) -> np.ndarray:
+    """§3.2's uniform intensity: stretch the luminance's 1st–99th percentile to 0–255 (one
+    lookup table for all three channels, so colours keep their ratios), so dark and washed-out
+    pictures reach the detector alike. Percentiles come from every 4th pixel (speed); ``lut``
+    reuses a table already computed (video: the light changes slowly between frames)."""
+    img = np.asarray(image, dtype=np.uint8)
+    if lut is None:
+        lut = intensity_lut(img)
+    if lut is None:
+        return img
     import cv2
 
-    return cv2.LUT(np.ascontiguousarray(img), lut.astype(np.uint8))
+    return cv2.LUT(np.ascontiguousarray(img), lut)
+
+
+VIDEO_LUT_EVERY = 15  # video: the intensity table is recomputed every this many frames
+
+
+def _video_lut(work: np.ndarray) -> np.ndarray | None:
+    """The intensity table of the current video stream (this thread), refreshed every
+    :data:`VIDEO_LUT_EVERY` frames and whenever the frame size changes."""
+    state = getattr(_local, "video_lut", None)
+    if state is None or state[0] >= VIDEO_LUT_EVERY or state[1] != work.shape:
+        state = [0, work.shape, intensity_lut(work)]
+        _local.video_lut = state
+    state[0] += 1
+    return state[2]
 
 
 def detect_landmarks(
@@ -122,7 +147,11 @@ def detect_landmarks(
     """Every face's canonical 68 points (pixels of ``image``), largest face first.
 
     ``image``: RGB uint8 (H, W, 3) (grey (H, W) accepted). ``video=True`` lets MediaPipe track
-    between calls (faster; use one call per consecutive frame). An empty list = no face.
+    between calls (use one call per consecutive frame): the face box comes from the previous
+    frame's points and the BlazeFace detector runs only when the tracked face's presence score
+    falls below 0.5 (≈ 4.7 instead of 8.9 CPU ms a 640×480 frame, ``benchmarks/expression.py``);
+    the intensity table is then refreshed every :data:`VIDEO_LUT_EVERY` frames. An empty list =
+    no face.
     """
     img = np.asarray(image)
     if img.ndim == 2:
@@ -143,11 +172,13 @@ def detect_landmarks(
         scale = DETECT_MAX_SIDE / max(h, w)
         work = cv2.resize(img, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_AREA)
     if equalize:
-        work = normalize_intensity(work)
+        work = normalize_intensity(work, _video_lut(work) if video else None)
     res = _face_mesh(not video, max_faces).process(np.ascontiguousarray(work))
     faces: list[Landmarks] = []
     for face in res.multi_face_landmarks or []:
-        pts = np.array([[p.x, p.y] for p in face.landmark], dtype=np.float64)
+        lm = face.landmark
+        pts = np.fromiter((v for p in lm for v in (p.x, p.y)), np.float64, 2 * len(lm))
+        pts = pts.reshape(-1, 2)
         pts *= np.array([work.shape[1], work.shape[0]]) / scale
         c = to_canonical(pts, "mediapipe468")
         x0, y0 = pts.min(axis=0)

@@ -1,5 +1,6 @@
 """Evaluation as the paper reports it: per-class matches vs false alarms (Fig. 4), the rate per
-class (Fig. 5), plus the confusion matrix."""
+class (Fig. 5), plus the confusion matrix; :func:`evaluate_adaptive` for the adaptive templates
+on new people (adapted on one calibration frame each)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,17 @@ from pathlib import Path
 
 import numpy as np
 
+from cgvr.core.errors import InputError
 from cgvr.core.io import write_bytes_atomic
-from cgvr.expression.method import CLASSES
+from cgvr.expression.dataset import Sample
+from cgvr.expression.method import (
+    CLASSES,
+    Templates,
+    adapt_templates,
+    check_label,
+    classify_many,
+    normalize_points,
+)
 
 
 @dataclass
@@ -114,3 +124,34 @@ def plot_evaluation(ev: Evaluation, path: str | Path) -> None:
     fig.savefig(buf, format=Path(path).suffix.lstrip(".").lower() or "png", dpi=110)
     plt.close(fig)
     write_bytes_atomic(path, buf.getvalue())
+
+
+def evaluate_adaptive(
+    templates: Templates,
+    samples: Sequence[Sample],
+    *,
+    shots: str = "neutral",
+    prior: float = 2.0,
+    method: str = "adapted",
+) -> Evaluation:
+    """The paper's adaptive templates on new people: for each identity, adapt the templates
+    (:func:`~cgvr.expression.method.adapt_templates`) on that person's first ``shots``-labelled
+    frame (the calibration a webcam user gives by looking neutral for a moment), then classify
+    the person's *other* frames. The calibration frame is never tested; people without such a
+    frame are left out."""
+    shots = check_label(shots)
+    true: list[str] = []
+    pred: list[str] = []
+    for ident in sorted({s.identity for s in samples}):
+        mine = [s for s in samples if s.identity == ident]
+        shot = next((s for s in mine if s.label == shots), None)
+        rest = [s for s in mine if s is not shot]
+        if shot is None or not rest:
+            continue
+        prof = adapt_templates(templates, [(shot.points, shot.label)], prior=prior)
+        q = normalize_points(np.stack([s.points for s in rest]))
+        pred += classify_many(q, prof)[0]
+        true += [s.label for s in rest]
+    if not true:
+        raise InputError(f"no person has a {shots!r} frame to adapt on and others to test")
+    return evaluate(true, pred, method=method)

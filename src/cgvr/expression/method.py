@@ -20,7 +20,7 @@ import numpy as np
 
 from cgvr.core.errors import FileFormatError, InputError
 from cgvr.core.io import read_text_limited, write_text_atomic
-from cgvr.expression.points import N_CANONICAL, eye_centres, point_set
+from cgvr.expression.points import N_CANONICAL, eye_anchors, point_set
 
 #: the seven classes, in the order of the paper's Table 2 columns
 CLASSES: tuple[str, ...] = (
@@ -39,7 +39,7 @@ EYE_LEFT_AT = np.array([88.0, 104.0])
 EYE_RIGHT_AT = np.array([168.0, 104.0])
 
 TEMPLATES_FORMAT = "cgvr-expression-templates"
-TEMPLATES_VERSION = 1
+TEMPLATES_VERSION = 2  # 2: eye centres = midpoints of the eye corners (1: lid-contour means)
 
 
 def check_label(label: str) -> str:
@@ -57,8 +57,9 @@ def check_label(label: str) -> str:
 
 def similarity_to_frame(points68: np.ndarray) -> np.ndarray:
     """The 2×3 similarity (rotation, uniform scale, translation) that puts the two eye centres
-    at :data:`EYE_LEFT_AT` / :data:`EYE_RIGHT_AT` of the 256×256 frame."""
-    a, b = eye_centres(points68)
+    (:func:`~cgvr.expression.points.eye_anchors`: the midpoints of the eye corners) at
+    :data:`EYE_LEFT_AT` / :data:`EYE_RIGHT_AT` of the 256×256 frame."""
+    a, b = eye_anchors(points68)
     if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise InputError("the eye points are missing: cannot normalize this face")
     src = b - a
@@ -82,7 +83,8 @@ def normalize_points(points: np.ndarray) -> np.ndarray:
     would then count in the summed point distances as if it were expression. Mapping the two eye
     centres onto fixed places by a similarity transform (rotation + uniform scale + translation)
     removes exactly those, keeps the face's shape (angles and ratios) and still lands every face
-    in the paper's 256×256 frame.
+    in the paper's 256×256 frame. The eye centre is the midpoint of the eye's two corners, which
+    expressions leave in place; the lid points move with AU5/AU6/AU7 and would drag the frame.
     """
     p = np.asarray(points, dtype=np.float64)
     if p.ndim == 3:
@@ -120,6 +122,7 @@ class Templates:
                 "size": SIZE,
                 "eye_left": EYE_LEFT_AT.tolist(),
                 "eye_right": EYE_RIGHT_AT.tolist(),
+                "eye_centre": "midpoint of the eye corners",
             },
             "counts": dict(self.counts),
             "weights": None if self.weights is None else np.round(self.weights, 6).tolist(),
@@ -139,6 +142,11 @@ def templates_from_dict(doc: object, *, where: str = "templates") -> Templates:
     """Read what :meth:`Templates.to_dict` wrote; every defect named."""
     if not isinstance(doc, dict) or doc.get("format") != TEMPLATES_FORMAT:
         raise FileFormatError(f"{where} is not a cgvr expression templates file")
+    if doc.get("version") == 1:
+        raise FileFormatError(
+            f"{where} was made by an older cgvr (version 1 normalized on the lid contour): "
+            "retrain it with `cgvr expression train` (or re-adapt the profile)"
+        )
     if doc.get("version") != TEMPLATES_VERSION:
         raise FileFormatError(f"{where}: unsupported templates version {doc.get('version')!r}")
     try:

@@ -157,6 +157,23 @@ def eye_centres(points68: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.nanmean(p[list(EYE_LEFT)], axis=0), np.nanmean(p[list(EYE_RIGHT)], axis=0)
 
 
+def eye_anchors(points68: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The normalization anchors: each eye's centre as the midpoint of its two corners (canthi,
+    36/39 and 42/45), falling back to :func:`eye_centres` where a corner is missing.
+
+    The corners are tied to the bone by the canthal tendons and barely move with expression,
+    whereas the lid points that :func:`eye_centres` also averages move with the upper-lid
+    raiser (AU5: surprise, fear), the lid tightener (AU7: anger) and the cheek raiser (AU6:
+    happiness); anchored on them, the whole normalized face would shift with those AUs."""
+    p = np.asarray(points68, dtype=np.float64)
+    fallback = eye_centres(p)
+    out = []
+    for (a, b), fb in zip(((36, 39), (42, 45)), fallback, strict=True):
+        mid = (p[a] + p[b]) / 2
+        out.append(mid if np.all(np.isfinite(mid)) else fb)
+    return out[0], out[1]
+
+
 def interocular(points68: np.ndarray) -> float:
     """Distance between the eye centres (the unit of the landmark-error figure)."""
     a, b = eye_centres(points68)

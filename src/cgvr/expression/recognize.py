@@ -241,6 +241,106 @@ class Mp4Writer:
             self.tmp.unlink(missing_ok=True)
 
 
+_END = object()
+
+
+class Prefetch:
+    """Read frames ahead in a thread (video decode / camera reads overlap the face mesh).
+
+    A bounded queue of ``depth`` frames; an exception in the source is raised in the
+    consumer at the frame where it happened; :meth:`close` stops the thread and closes the
+    source (its ``close()``, e.g. the ffmpeg reader's)."""
+
+    def __init__(self, source: Iterator[np.ndarray], depth: int = 4) -> None:
+        import queue
+        import threading
+
+        self._source = source
+        self._q: queue.Queue[object] = queue.Queue(depth)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="expression-prefetch", daemon=True)
+        self._thread.start()
+
+    def _put(self, item: object) -> bool:
+        import queue
+
+        while not self._stop.is_set():
+            try:
+                self._q.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def _run(self) -> None:
+        try:
+            for frame in self._source:
+                if not self._put(frame):
+                    return
+        except BaseException as exc:  # handed to the consumer
+            self._put(exc)
+            return
+        self._put(_END)
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        while True:
+            item = self._q.get()
+            if item is _END:
+                return
+            if isinstance(item, BaseException):
+                raise item
+            yield item  # type: ignore[misc]
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=10)
+        close = getattr(self._source, "close", None)
+        if close is not None and not self._thread.is_alive():
+            with contextlib.suppress(Exception):
+                close()
+
+
+class DrawWriter:
+    """Draw the landmarks and labels and hand the frame to the MP4 encoder in a thread, so
+    drawing and encoding overlap the next frame's face mesh; errors surface at the next
+    :meth:`put` or at :meth:`finish`."""
+
+    def __init__(self, writer: Mp4Writer, depth: int = 4) -> None:
+        import queue
+        import threading
+
+        self.writer = writer
+        self._q: queue.Queue[object] = queue.Queue(depth)
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="expression-draw", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            item = self._q.get()
+            if item is _END:
+                return
+            if self.error is not None:
+                continue
+            frame, faces, labels = item  # type: ignore[misc]
+            try:
+                self.writer.write(draw_faces(frame, faces, labels))
+            except BaseException as exc:
+                self.error = exc
+
+    def put(self, frame: np.ndarray, faces: list[FaceResult], labels: list[str] | None) -> None:
+        if self.error is not None:
+            raise self.error
+        self._q.put((frame, faces, labels))
+
+    def finish(self, ok: bool) -> None:
+        self._q.put(_END)
+        self._thread.join()
+        self.writer.close(ok and self.error is None)
+        if ok and self.error is not None:
+            raise self.error
+
+
 def process_frames(
     frames: Iterator[np.ndarray],
     recognizer: Recognizer,
@@ -254,14 +354,18 @@ def process_frames(
     progress: ProgressFn | None = None,
     max_frames: int | None = None,
 ) -> dict[str, object]:
-    """Classify every frame (largest face, MediaPipe tracking), smooth, write CSV / MP4."""
+    """Classify every frame (largest face, MediaPipe tracking), smooth, write CSV / MP4.
+
+    Three stages overlap: frames are read ahead in a thread (:class:`Prefetch`), the face
+    mesh runs here, drawing and encoding run in another thread (:class:`DrawWriter`)."""
     smoother = Smoother(alpha)
     rows: list[list[object]] = []
-    writer = Mp4Writer(mp4_path, *size, fps) if mp4_path and size else None
+    writer = DrawWriter(Mp4Writer(mp4_path, *size, fps)) if mp4_path and size else None
     counts = dict.fromkeys(CLASSES, 0)
     ok = False
+    source = Prefetch(frames)
     try:
-        for i, frame in enumerate(frames):
+        for i, frame in enumerate(source):
             if max_frames is not None and i >= max_frames:
                 break
             faces = recognizer.classify_image(frame, max_faces=1, video=True)
@@ -273,12 +377,13 @@ def process_frames(
             head = [i, round(i / fps, 4), int(f is not None), f.result.label if f else ""]
             rows.append([*head, label or "", round(conf, 4), *dist])
             if writer is not None:
-                writer.write(draw_faces(frame, faces, [label] if f and label else None))
+                writer.put(frame, faces, [label] if f and label else None)
             report(progress, (i + 1) / total if total else 0.0, f"frame {i + 1}")
         ok = True
     finally:
+        source.close()
         if writer is not None:
-            writer.close(ok)
+            writer.finish(ok)
     header = [
         "frame",
         "time",

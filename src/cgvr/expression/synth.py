@@ -27,12 +27,32 @@ from cgvr.core.errors import InputError
 from cgvr.expression.method import CLASSES
 from cgvr.expression.render import rasterize, vertex_normals
 
-#: FACS recipes (action units → ICT/ARKit shapes at full intensity). Prototypes after Ekman &
-#: Friesen's EMFACS: happiness 6+12(+25); sadness 1+4+15(+17); surprise 1+2+5+26; fear
-#: 1+2+4+5+7+20+26; anger 4+5+7+23/24; disgust 9+10(+15+16+17); neutral none.
+#: FACS recipes: action units → ICT/ARKit shapes at full intensity (×0.55–1 a face, ±15 % an AU).
+#:
+#: Each class follows an EMFACS prototype of Ekman, Friesen & Hager's FACS Investigator's Guide
+#: (2002); shapes name their AU by ICT-FaceKit's README table ("closest relation to FACS units"):
+#: browInnerUp AU1, browOuterUp AU2, browDown AU4, eyeWide AU5, cheekSquint AU6, eyeSquint AU7,
+#: noseSneer AU9, mouthShrugUpper AU10, mouthUpperUp AU11, mouthSmile AU12, mouthFrown AU15,
+#: mouthLowerDown AU16 (with AU25 lips part), mouthShrugLower AU17, mouthStretch AU20,
+#: mouthPress AU24, mouthRollUpper AU28 (lips drawn in: the tight lips of AU23), jawOpen AU26
+#: at low weight (AU27 at full), eyeBlink AU45.
+#:
+#: * happiness 6+12 (+25): corners out ≈ 9 and up ≈ 11 % of the inter-ocular distance (IOD)
+#:   on the ground truth at the mean intensity — more than the London set's real smiles (out 7.9,
+#:   up 5.5 % IOD on the detector's points), so the smile is not too weak;
+#: * sadness 1+4+15 (+17);
+#: * surprise 1+2+5B+26/27: brows up, lids wide, jaw dropped;
+#: * fear 1+2+4+5+7+20+25: the brows raised *and* drawn together (1+2 with 4), the lids wide
+#:   (5, lower lid tense: 7), the lips stretched sideways (20) and parted (25). It had a jaw
+#:   drop (jawOpen 0.2 + mouthLowerDown 0.4: lower lip down 12 %, corners down 9 % IOD) which
+#:   made fear a small surprise and pulled the corners down, against AU20's sideways pull; the
+#:   guide's fear prototypes take 25, 26 or 27, and 25 keeps fear apart from surprise's 26/27;
+#: * anger 4+5+7+23/24;
+#: * disgust 9+10 (+11+15+16+17, with 4 and 6 as the guide's variants);
+#: * neutral: no AU (plus the small random activity every face gets).
 RECIPES: dict[str, dict[str, object]] = {
     "happiness": {
-        "aus": "AU6 cheek raiser + AU12 lip corner puller (+ AU25 lips part)",
+        "aus": "AU6 cheek raiser + AU12 lip corner puller (+ AU11, AU25 lips part)",
         "shapes": {"cheekSquint": 0.8, "mouthSmile": 1.0, "eyeSquint": 0.25, "jawOpen": 0.08,
                    "mouthUpperUp": 0.2},
     },
@@ -48,9 +68,10 @@ RECIPES: dict[str, dict[str, object]] = {
     },
     "fear": {
         "aus": "AU1 + AU2 + AU4 brows + AU5 lid raiser + AU7 lid tightener"
-        " + AU20 lip stretcher + AU26",
-        "shapes": {"browInnerUp": 1.0, "browOuterUp": 0.4, "browDown": 0.45, "eyeWide": 0.8,
-                   "mouthStretch": 1.0, "jawOpen": 0.2, "mouthLowerDown": 0.4},
+        " + AU20 lip stretcher + AU25 lips part",
+        "shapes": {"browInnerUp": 1.0, "browOuterUp": 0.6, "browDown": 0.45, "eyeWide": 1.0,
+                   "eyeSquint": 0.2, "mouthStretch": 1.0, "mouthLowerDown": 0.35,
+                   "jawOpen": 0.05},
     },
     "anger": {
         "aus": "AU4 brow lowerer + AU5 upper lid raiser + AU7 lid tightener"
@@ -59,7 +80,7 @@ RECIPES: dict[str, dict[str, object]] = {
                    "mouthRollUpper": 0.2, "mouthShrugLower": 0.3, "noseSneer": 0.2},
     },
     "disgust": {
-        "aus": "AU9 nose wrinkler + AU10 upper lip raiser + AU15 + AU16 + AU17 (+ AU4)",
+        "aus": "AU9 nose wrinkler + AU10 upper lip raiser + AU11 + AU15 + AU16 + AU17 (+ AU4, AU6)",
         "shapes": {"noseSneer": 1.0, "mouthShrugUpper": 0.8, "mouthUpperUp": 0.7,
                    "mouthFrown": 0.4, "mouthLowerDown": 0.3, "mouthShrugLower": 0.4,
                    "browDown": 0.4, "cheekSquint": 0.4, "eyeSquint": 0.3},
