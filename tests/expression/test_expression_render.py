@@ -1,36 +1,10 @@
-"""The generated faces: the rasterizer against exact coverage, renders the detector finds,
-landmarks from the mesh, the recipes."""
+"""The generated faces: renders the detector finds, landmarks from the mesh, the recipes."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from cgvr.expression import RECIPES, detect_landmarks, interocular
-from cgvr.expression.render import rasterize
-
-
-def test_rasterizer_coverage_matches_the_triangle_area() -> None:
-    xy = np.array([[10.0, 10.0], [90.0, 20.0], [30.0, 85.0]])
-    img = rasterize(
-        xy,
-        np.ones(3),
-        np.ones((3, 3)),
-        np.array([[0, 1, 2]]),
-        np.zeros((100, 100, 3)),
-        supersample=4,
-    )
-    (ax, ay), (bx, by) = xy[1] - xy[0], xy[2] - xy[0]
-    area = 0.5 * abs(ax * by - ay * bx)
-    assert img[..., 0].sum() / 255.0 == pytest.approx(area, rel=0.01)
-
-
-def test_z_buffer_keeps_the_nearer_triangle() -> None:
-    xy = np.array([[0, 0], [50, 0], [0, 50], [0, 0], [50, 0], [0, 50]], dtype=float)
-    col = np.array([[1, 0, 0]] * 3 + [[0, 0, 1]] * 3, dtype=float)
-    depth = np.array([5, 5, 5, 2, 2, 2], dtype=float)
-    img = rasterize(xy, depth, col, np.array([[0, 1, 2], [3, 4, 5]]), np.zeros((50, 50, 3)))
-    assert tuple(img[10, 10]) == (0, 0, 255)
 
 
 def test_recipes_use_real_ict_shapes(shared_data) -> None:

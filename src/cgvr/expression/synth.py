@@ -24,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from cgvr.core.errors import InputError
+from cgvr.core.mesh import compute_vertex_normals
+from cgvr.core.raster import rasterize
 from cgvr.expression.method import CLASSES
-from cgvr.expression.render import rasterize, vertex_normals
 
 #: FACS recipes: action units → ICT/ARKit shapes at full intensity (×0.55–1 a face, ±15 % an AU).
 #:
@@ -394,7 +395,7 @@ def render_face(
     f = scene.focal * size
     x = f * cam[:, 0] / z + size * (0.5 + scene.shift[0])
     y = -f * cam[:, 1] / z + size * (0.5 + scene.shift[1])
-    normals = vertex_normals(cam, model.tris.astype(np.int64))
+    normals = compute_vertex_normals(cam, model.tris)
     albedo = _paint(model, ident)
     view = np.stack([-cam[:, 0], -cam[:, 1], z], axis=1)
     view /= np.linalg.norm(view, axis=1, keepdims=True)
