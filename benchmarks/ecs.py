@@ -1,7 +1,9 @@
 """cgvr.ecs against esper, side by side in one process (issue 9's figures).
 
 Rows: one move pass over Position+Velocity (100 k entities), a 3-term query, creating 100 k
-entities, adding + removing a component on 10 k, and the per-entity esper-style API. The anchor
+entities, adding + removing a component on 10 k — a table-stored one (an archetype move per
+toggle, deferred and batched) and a sparse-set one (``storage="sparse"``: no move) — and the
+per-entity esper-style API. The anchor
 is esper run on the same data in the same process; ratio = esper time / our time (>1: we are
 faster). Vectorized rows keep the best of several runs; per-entity rows run ours and esper
 alternately and keep the median of each (a shared machine's noise hits both alike). Times are
@@ -81,6 +83,12 @@ class Health:
 @dataclass
 class Tag:
     pass
+
+
+class SparseFlag:
+    """An often-toggled marker, declared sparse (esper ignores the attribute)."""
+
+    __ecs_storage__ = "sparse"
 
 
 class MoveNumba(System):
@@ -290,6 +298,26 @@ def run(n: int = 100_000, repeat: int = 5, edits: int | None = None) -> list[dic
                 t_esper,
             )
         )
+
+        def ours_frame() -> None:  # a vectorized pass touches the columns, then the loop
+            for b in wv.query(Position, Velocity).batches():
+                integrate(b[Position].xy, b.read(Velocity).xy, dt)
+            ours_per_entity_vec()
+
+        def esper_frame() -> None:  # esper has no vectorized pass: the same two, per entity
+            esper_per_entity_vec()
+            esper_per_entity_vec()
+
+        ours_frame()
+        t_ours, t_esper = median_pair(ours_frame, esper_frame, repeat + 2)
+        rows.append(
+            row(
+                f"frame: move pass, then a per-entity Vec[2] loop, {n} (ours: vectorized "
+                "pass; esper: both per entity)",
+                t_ours,
+                t_esper,
+            )
+        )
         esper.delete_world(ev)
 
         # -- a 3-term query -------------------------------------------------------------------
@@ -375,28 +403,87 @@ def run(n: int = 100_000, repeat: int = 5, edits: int | None = None) -> list[dic
 
         assert ours_edit_read() == esper_edit_read() == edits
 
+        def ours_sparse_edit() -> None:
+            for e in ours_list:
+                w.add_component(e, SparseFlag())
+            for e in ours_list:
+                w.remove_component(e, SparseFlag)
+            w.flush()
+
+        def esper_sparse_edit() -> None:
+            for e in some:
+                esper.add_component(e, SparseFlag())
+            for e in some:
+                esper.remove_component(e, SparseFlag)
+
+        def ours_sparse_bulk() -> None:
+            w.add_components(ours_some, SparseFlag())
+            w.remove_components(ours_some, SparseFlag)
+
+        def ours_sparse_read() -> int:
+            for e in ours_list:
+                w.add_component(e, SparseFlag())
+            k = len(w.get_components(Position, SparseFlag))
+            for e in ours_list:
+                w.remove_component(e, SparseFlag)
+            return k + len(w.get_components(Position, SparseFlag))
+
+        def esper_sparse_read() -> int:
+            for e in some:
+                esper.add_component(e, SparseFlag())
+            k = len(esper.get_components(EPosition, SparseFlag))
+            for e in some:
+                esper.remove_component(e, SparseFlag)
+            return k + len(esper.get_components(EPosition, SparseFlag))
+
+        assert ours_sparse_read() == esper_sparse_read() == edits
+
         t_ours_bulk, t_esper_edit = median_pair(ours_bulk_edit, esper_edit, repeat + 2)
         t_ours_edit, t_esper_edit_med = median_pair(ours_loop_edit, esper_edit, repeat + 2)
         t_ours_er, t_esper_er = median_pair(ours_edit_read, esper_edit_read, repeat + 2)
+        t_ours_sb, t_esper_sb = median_pair(ours_sparse_bulk, esper_sparse_edit, repeat + 2)
+        t_ours_se, t_esper_se = median_pair(ours_sparse_edit, esper_sparse_edit, repeat + 2)
+        t_ours_sr, t_esper_sr = median_pair(ours_sparse_read, esper_sparse_read, repeat + 2)
         rows.append(
             row(
-                f"add + remove a component on {edits} (bulk add_components)",
+                f"add + remove a component on {edits} (bulk add_components; table storage)",
                 t_ours_bulk,
                 t_esper_edit,
             )
         )
         rows.append(
             row(
-                f"add + remove a component on {edits} (per-entity calls, then flush)",
+                f"add + remove a component on {edits} (bulk add_components; sparse storage)",
+                t_ours_sb,
+                t_esper_sb,
+            )
+        )
+        rows.append(
+            row(
+                f"add + remove a component on {edits} (per-entity calls, then flush; table)",
                 t_ours_edit,
                 t_esper_edit_med,
             )
         )
         rows.append(
             row(
-                f"add on {edits}, query, remove on {edits}, query (per-entity calls)",
+                f"add + remove a component on {edits} (per-entity calls; sparse storage)",
+                t_ours_se,
+                t_esper_se,
+            )
+        )
+        rows.append(
+            row(
+                f"add on {edits}, query, remove on {edits}, query (per-entity; table storage)",
                 t_ours_er,
                 t_esper_er,
+            )
+        )
+        rows.append(
+            row(
+                f"add on {edits}, query, remove on {edits}, query (per-entity; sparse storage)",
+                t_ours_sr,
+                t_esper_sr,
             )
         )
     finally:

@@ -17,9 +17,9 @@ def test_benchmark_runs_small(capsys) -> None:
     sys.modules[spec.name] = mod  # dataclasses look their module up
     spec.loader.exec_module(mod)
     rows = mod.run(n=300, repeat=1, edits=50)
-    assert len(rows) == 13
+    assert len(rows) == 17
     for r in rows:
         assert set(r) == {"figure", "unit", "ours", "anchor", "anchor_value", "ratio"}
         assert r["ours"] > 0 and r["anchor_value"] > 0
     assert mod.main(["--n", "200", "--repeat", "1", "--json"]) == 0
-    assert len(json.loads(capsys.readouterr().out)) == 13
+    assert len(json.loads(capsys.readouterr().out)) == 17

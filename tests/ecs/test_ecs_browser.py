@@ -49,6 +49,13 @@ def test_live_world_inspector(studio_tab, tmp_path: Path) -> None:
     alien_row = page.locator("#archetypes tbody tr[data-components*='Alien']")
     assert alien_row.count() >= 1
     assert "Alien" in alien_row.first.inner_text()
+    # the ship's pilot component lives in a sparse set, not in the ship's archetype
+    sparse = {
+        r.get_attribute("data-component"): int(r.locator("td").first.inner_text())
+        for r in page.locator("#sparse tbody tr").all()
+    }
+    assert sparse.get("UserMove", 0) + sparse.get("AIMove", 0) == 1  # one ship, one pilot
+    assert page.locator("#archetypes tbody tr[data-components*='UserMove']").count() == 0
     # done: the saved frames, loaded
     page.wait_for_selector("#frames-panel:not([hidden]) #gallery img")
     wait_until(

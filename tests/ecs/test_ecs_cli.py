@@ -121,6 +121,10 @@ def test_inspect_command(capsys) -> None:
     assert names[0] == "ControlSystem" and names[-1] == "DrawSystem"
     assert sum(a["entities"] for a in stats["archetypes"]) == stats["entities"]
     assert any("Alien" in a["components"] and a["entities"] == 55 for a in stats["archetypes"])
+    pilots = {s["component"]: s["entities"] for s in stats["sparse"]}
+    assert pilots.get("UserMove", 0) + pilots.get("AIMove", 0) == 1  # the ship's, sparse
+    code, out, _ = run(capsys, "ecs", "inspect", "--frames", "5")
+    assert code == 0 and "sparse sets (outside the archetypes):" in out
 
 
 def test_help_has_examples(capsys) -> None:

@@ -43,7 +43,9 @@ examples:
 
 INSPECT_DESCRIPTION = """\
 Run Alien Invasion headless (the computer flies the ship) for some ticks and print what the
-world holds: entities per archetype (component set) and each system's time in the last tick.
+world holds: entities per archetype (component set), the sparse sets (components stored
+outside the archetypes, such as the ship's UserMove/AIMove pilot) and each system's time in
+the last tick.
 
 examples:
   cgvr ecs inspect --frames 600
@@ -176,6 +178,10 @@ def run_inspect(args: argparse.Namespace) -> int:
         out = [f"{stats['entities']} entities in {len(stats['archetypes'])} archetypes:"]
         for a in stats["archetypes"]:
             out.append(f"  {a['entities']:5d}  {' + '.join(a['components'])}")
+        if stats["sparse"]:
+            out.append("sparse sets (outside the archetypes):")
+            for sp in stats["sparse"]:
+                out.append(f"  {sp['entities']:5d}  {sp['component']}")
         out.append("systems (priority order, last tick):")
         for s in stats["systems"]:
             out.append(f"  {s['priority']:4d}  {s['name']:<18} {s['ms']:.3f} ms")

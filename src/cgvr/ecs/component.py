@@ -105,8 +105,14 @@ def component(
     *,
     name: str | None = None,
     registry: ComponentRegistry | None = None,
+    storage: str = "table",
 ) -> Any:
     """Make ``cls`` a dataclass with a typed schema, stored column-wise per archetype.
+
+    ``storage="sparse"`` keeps it out of the archetypes, in a sparse set of its own
+    (:mod:`cgvr.ecs.sparse`): adding or removing it moves no row of the entity's other
+    components; meant for often-toggled tags and markers. A sparse component may have no
+    fields (a tag: stored as the object itself).
 
     ``name`` is how prefab files refer to it (default: the class name), in ``registry`` (default:
     the shared :data:`REGISTRY`; a name registered again there replaces the older class).
@@ -115,11 +121,20 @@ def component(
     hands out live *views* (attribute reads/writes go to the columns).
     """
 
+    if storage not in ("table", "sparse"):
+        raise ComponentTypeError(f"storage must be 'table' or 'sparse', not {storage!r}")
+
     def wrap(c: type[T]) -> type[T]:
         if not dataclasses.is_dataclass(c):
             c = dataclass(c)
+        c.__ecs_storage__ = storage  # type: ignore[attr-defined]
         hints = typing.get_type_hints(c)
         specs = tuple(_field_spec(c.__name__, f.name, hints[f.name]) for f in dataclasses.fields(c))
+        if not specs and storage == "sparse":  # a sparse tag: an object component
+            c.__ecs_name__ = name or c.__name__  # type: ignore[attr-defined]
+            _SCHEMAS[c] = None
+            (registry if registry is not None else REGISTRY).register(c, name=name)
+            return c
         if not specs:
             raise ComponentTypeError(
                 f"@component {c.__name__} has no fields; a tag needs no decorator: use a plain "
@@ -355,9 +370,18 @@ def _make_property(spec: FieldSpec) -> property:
     if spec.kind == "vec":
 
         def fget(self: ComponentView) -> np.ndarray:
-            if self._ep != self._world._epoch:
+            w = self._world
+            if self._ep != w._epoch:
                 self._locate()
-            return self._cols[name][self._row]
+            arr = self._cols[name][self._row]
+            key = (id(self), name)
+            watch = w._vwatch
+            if key not in watch:  # an in-place write through arr: seen at the next safe
+                if len(watch) >= 65536:  # point (World._settle_vecs), or now if many wait
+                    w._settle_vecs()
+                    watch = w._vwatch
+                watch[key] = (self, name, arr.copy())
+            return arr
 
     elif spec.kind == "enum":
         members = spec.enum_members

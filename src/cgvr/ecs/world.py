@@ -5,7 +5,8 @@
 * **Components** (§2.1): kept per *archetype* (the exact set of component types an entity has).
   A ``@component`` type is one NumPy structured array per archetype (a column per field); any
   other object lives in an object column (a list). Entities move between archetypes when
-  components are added or removed.
+  components are added or removed — except for types declared ``storage="sparse"``, which
+  live in sparse sets of their own (:mod:`cgvr.ecs.sparse`) and move nothing.
 * **Systems** (§2.3): lock and key. A system declares the component types it needs; the system
   manager (:meth:`World.process`) runs the systems in priority order every tick. An entity that
   loses a component simply stops matching ("an entity dies: the move system just stops
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import gc
 import itertools
 import operator
 import sys
@@ -49,6 +51,7 @@ from cgvr.ecs.errors import (
     MissingComponentError,
     StaleEntityError,
 )
+from cgvr.ecs.sparse import STORAGES, ColumnStore, ObjectStore, SparseStore, Storage, storage_of
 
 INDEX_BITS = 32
 INDEX_MASK = (1 << INDEX_BITS) - 1
@@ -84,6 +87,21 @@ def _i64(a: array) -> np.ndarray:
     return np.frombuffer(a, np.int64)
 
 
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    """Pause the cyclic garbage collector while building a per-entity list (one tuple and a
+    row object or two per entity, none in a reference cycle): left on, it would traverse the
+    whole heap again and again as the allocations pile up — most of the cost of the list."""
+    if not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+
+
 def entity_index(entity: int) -> int:
     """The slot index of an entity id (low 32 bits)."""
     return entity & INDEX_MASK
@@ -110,7 +128,13 @@ class Table:
         self.id = tid
         self.type_set = types
         self.types = tuple(sorted(types, key=lambda t: (t.__module__, t.__qualname__)))
-        self.n = 0
+        self._n = 0
+        self.layout = 0  # bumped whenever rows are added, removed, moved or reallocated
+        # per columnar type, row objects nobody held when they were written back, with their
+        # Vec row views: (layout then, objects, {field: row views}); reused while the layout
+        # is unchanged (World._row_objects), so a vectorized pass between two per-entity
+        # loops costs a refresh of the scalar fields, not new objects and views
+        self.spare: dict[type, tuple[int, list[Any], dict[str, list[np.ndarray]]]] = {}
         self.cap = 0
         self.ents_a = array("q")  # the ids, per-entity access; ``entities`` views it
         self.entities = np.zeros(0, np.int64)
@@ -152,10 +176,21 @@ class Table:
             self.added[t] = np.zeros(0, np.uint64)
             self.changed[t] = np.zeros(0, np.uint64)
 
+    @property
+    def n(self) -> int:
+        """The number of rows."""
+        return self._n
+
+    @n.setter
+    def n(self, value: int) -> None:
+        self._n = value
+        self.layout += 1
+
     def reserve(self, need: int) -> bool:
         """Make room for ``need`` rows; True when the arrays were reallocated."""
         if need <= self.cap:
             return False
+        self.layout += 1
         cap = max(8, self.cap * 2, need)
         n = self.n
         ents = _zeros("q", cap)
@@ -297,16 +332,36 @@ class Batch:
     ``read(T)`` gives read-only field arrays, ``write(T)`` (also ``batch[T]``) writable ones and
     marks the component changed on every row. Object components come as the list of objects.
     ``mask`` is set (a bool array over the rows) when the query filters on added/changed.
+
+    A query with a sparse-set term (``storage="sparse"``) cannot hand out contiguous columns:
+    its batches are the archetype's matching rows only (``rows``, the table rows, ascending)
+    and every array is *gathered* (a copy). Arrays from ``write(T)`` are scattered back into
+    the storage — those rows marked changed — when the loop moves on to the next batch (or
+    ends); ``mask`` is then never set (the added/changed filter already chose ``rows``).
+    Sparse components come gathered in every batch; ``present(T)`` says which rows have an
+    optional one (absent rows hold zeros / None).
     """
 
-    def __init__(self, world: World, table: Table, mask: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        world: World,
+        table: Table,
+        mask: np.ndarray | None = None,
+        rows: np.ndarray | None = None,
+    ) -> None:
         if table.rowobj:
             world._retract(table)
         self.world = world
         self.table = table
-        self.n = table.n
+        self.rows = rows
         self.mask = mask
-        ents = table.entities[: table.n]
+        self._commit: list[tuple[Table, type, np.ndarray, Columns]] = []
+        if rows is None:
+            self.n = table.n
+            ents = table.entities[: table.n]
+        else:
+            self.n = len(rows)
+            ents = table.entities[rows]
         ents.flags.writeable = False
         self.entities = ents
 
@@ -314,12 +369,38 @@ class Batch:
         return self.n
 
     def has(self, component_type: type) -> bool:
+        """Whether the archetype has ``component_type`` (a sparse type: any row has it)."""
+        s = self.world._sparse.get(component_type)
+        if s is not None:
+            return bool(self.present(component_type).any())
         return component_type in self.table.type_set
+
+    def present(self, component_type: type) -> np.ndarray:
+        """Which rows of the batch have ``component_type`` (for optional terms)."""
+        s = self.world._sparse.get(component_type)
+        if s is not None:
+            return s.has_mask(self.entities & INDEX_MASK)
+        return np.full(self.n, component_type in self.table.type_set)
+
+    def _table_rows(self) -> Any:
+        """The table rows of the batch (for per-entity iteration)."""
+        if self.rows is not None:
+            return self.rows.tolist()
+        if self.mask is not None:
+            return np.flatnonzero(self.mask).tolist()
+        return range(self.n)
 
     def _cols(self, t: type, writeable: bool) -> Columns | list[Any] | None:
         table = self.table
+        s = self.world._sparse.get(t) if self.world._sparse else None
+        if s is not None:
+            if not s.columnar:
+                return s.gather(self.entities)
+            return self._gather(s.table, t, s.rows_of(self.entities & INDEX_MASK), writeable)
         if t not in table.type_set:
             return None
+        if self.rows is not None:
+            return self._gather(table, t, self.rows, writeable)
         if t in table.objs:
             return table.objs[t]
         n = table.n
@@ -332,6 +413,47 @@ class Batch:
             arrays[name] = a
         return Columns(t, arrays)
 
+    def _gather(self, table: Table, t: type, rows: np.ndarray, writeable: bool) -> Any:
+        """Copies of ``t``'s values at ``rows`` of ``table`` (-1: absent → zeros / None)."""
+        have = rows >= 0
+        if t in table.objs:
+            objs = table.objs[t]
+            return [objs[r] if r >= 0 else None for r in rows.tolist()]
+        n = table.n
+        arrays = {}
+        for name, view in table.np[t].items():
+            if have.all():
+                a = view[:n][rows]
+            else:
+                a = np.zeros((len(rows), *view.shape[1:]), view.dtype)
+                a[have] = view[:n][rows[have]]
+            if not writeable:
+                a.flags.writeable = False
+            arrays[name] = a
+        cols = Columns(t, arrays)
+        if writeable:
+            self._commit.append((table, t, rows, cols))
+        return cols
+
+    def commit(self) -> None:
+        """Scatter what was written into gathered arrays back into the storage (rows marked
+        changed). Called by the query when the loop leaves the batch."""
+        commit, self._commit = self._commit, []
+        tick = self.world._change_tick
+        for table, t, rows, cols in commit:
+            if table.rowobj:
+                self.world._retract(table)
+            if table.chg_all:
+                table.settle()
+            have = rows >= 0
+            sel = rows[have]
+            n = table.n
+            if len(sel) and sel.max() >= n:  # rows moved under the batch: nothing to write
+                continue
+            for name, view in table.np[t].items():
+                view[:n][sel] = cols._arrays[name][have]
+            table.changed[t][sel] = tick
+
     def read(self, component_type: type) -> Any:
         """Read-only arrays of a component's fields (None for an absent optional one)."""
         return self._cols(component_type, False)
@@ -339,7 +461,8 @@ class Batch:
     def write(self, component_type: type) -> Any:
         """Writable arrays of a component's fields; marks the rows changed."""
         cols = self._cols(component_type, True)
-        if cols is not None:  # every row changed: one tick for the column (Table.settle)
+        if cols is not None and self.rows is None and component_type in self.table.type_set:
+            # every row changed: one tick for the column (Table.settle)
             self.table.chg_all[component_type] = self.world._change_tick
         return cols
 
@@ -347,11 +470,11 @@ class Batch:
 
     def added_mask(self, component_type: type, since: int) -> np.ndarray:
         """Rows whose ``component_type`` was added after change tick ``since``."""
-        return self.table.added[component_type][: self.n] > since
+        return self.world._tick_mask(self, component_type, since, "added")
 
     def changed_mask(self, component_type: type, since: int) -> np.ndarray:
         """Rows whose ``component_type`` was added or written after change tick ``since``."""
-        return self.table.changed_since(component_type, since)
+        return self.world._tick_mask(self, component_type, since, "changed")
 
 
 class Query:
@@ -377,11 +500,27 @@ class Query:
         required = set(self.types) | set(self.added) | set(self.changed)
         self._required = frozenset(required)
 
+    def _has_sparse(self) -> bool:
+        w = self.world
+        if not w._sparse:
+            return False
+        for t in (*self._required, *self.without, *self.optional):
+            if w._store(t) is not None:
+                return True
+        return False
+
     def tables(self) -> list[Table]:
+        if self._has_sparse():
+            return [t for t, _ in self.world._sparse_plan(self._required, frozenset(self.without))]
         return self.world._match(self._required, frozenset(self.without))
 
     def batches(self) -> Iterator[Batch]:
         """One :class:`Batch` per non-empty matching archetype."""
+        if self.world._vwatch and (self.changed or self.added):
+            self.world._settle_vecs()
+        if self._has_sparse():
+            yield from self._sparse_batches()
+            return
         for table in self.tables():
             if table.n == 0:
                 continue
@@ -399,6 +538,32 @@ class Query:
                 continue
             yield Batch(self.world, table, mask)
 
+    def _sparse_batches(self) -> Iterator[Batch]:
+        """Batches of a query with a sparse term: the matching rows of each archetype,
+        decided up front (a snapshot: changes made while iterating never skip or repeat)."""
+        w = self.world
+        plan = w._sparse_plan(self._required, frozenset(self.without))
+        for table, rows in plan:
+            if table.rowobj:
+                w._retract(table)
+            if self.added or self.changed:
+                if rows is None:
+                    rows = np.arange(table.n)
+                keep = np.ones(len(rows), bool)
+                ents = table.entities[rows]
+                for t in self.added:
+                    keep &= w._ticks_at(table, rows, ents, t, "added") > self.since
+                for t in self.changed:
+                    keep &= w._ticks_at(table, rows, ents, t, "changed") > self.since
+                rows = rows[keep]
+            if rows is not None and not len(rows):
+                continue
+            batch = Batch(w, table, None, rows)
+            try:
+                yield batch
+            finally:
+                batch.commit()
+
     def entities(self) -> np.ndarray:
         """The matching entity ids (int64)."""
         parts = [b.entities if b.mask is None else b.entities[b.mask] for b in self.batches()]
@@ -411,8 +576,7 @@ class Query:
         """Per entity: ``(entity, (component, ...))`` for ``types`` then ``optional`` (or None)."""
         want = self.types + self.optional
         for b in self.batches():
-            rows = range(b.n) if b.mask is None else np.flatnonzero(b.mask).tolist()
-            yield from self.world._rows(b.table, want, rows)
+            yield from self.world._rows(b.table, want, b._table_rows())
 
 
 class System:
@@ -445,7 +609,7 @@ class System:
 
     def process_batch(self, batch: Batch, *args: Any, **kwargs: Any) -> None:
         want = self.requires + self.optional
-        for entity, comps in self.world._rows(batch.table, want, range(batch.n)):
+        for entity, comps in self.world._rows(batch.table, want, batch._table_rows()):
             self.update(entity, comps, *args, **kwargs)
 
     def update(self, entity: int, components: tuple[Any, ...], *args: Any, **kwargs: Any) -> None:
@@ -526,6 +690,7 @@ class World:
         self._by_types: dict[frozenset[type], Table] = {}
         self._epoch = 0
         self._change_tick = 1
+        self._tick2 = (1, 1)  # (added, changed) of a component added now (ObjectStore)
         self._dead: dict[int, None] = {}
         self._buffer: list[tuple[Any, ...]] = []
         self._running = 0
@@ -539,6 +704,10 @@ class World:
         self._extra: dict[tuple[int, type], list[Any]] = {}
         self._match_cache: dict[tuple[frozenset[type], frozenset[type]], list[Table]] = {}
         self._rows_cache: dict[tuple[type, ...], tuple[int, list[Any]]] = {}
+        self._srows_cache: dict[tuple[type, ...], tuple[tuple[int, ...], list[Any]]] = {}
+        # Vec fields read through live views since the last safe point: (view id, field) ->
+        # (view, field, the vector then); an in-place write shows as a difference
+        self._vwatch: dict[tuple[int, str], tuple[ComponentView, str, np.ndarray]] = {}
         self._known: set[type] = set()
         # Deferred per-entity structural changes (flecs-style), applied by _sync before the
         # next read. _dirty: something is pending. _pd: per unobserved type, {entity: value |
@@ -548,17 +717,29 @@ class World:
         # are what the fast paths read: these dicts, or an empty one while a system runs.
         self._dirty = False
         self._pd: dict[type, dict[int, Any]] = {}
-        self._pd_add: dict[type, dict[int, Any]] = {}
+        self._pd_add: dict[type, Any] = {}  # ... and the unobserved sparse object stores
         self._stages: dict[tuple[type, ...], tuple[array, list[Any]]] = {}
         self._stage_table: dict[tuple[type, ...], Table] = {}
         # ... and per signature with @component values: (ids, records, per type a record maker)
         self._cstages: dict[tuple[type, ...], tuple[array, list[Any], tuple[Any, ...]]] = {}
-        self._pd_live, self._pd_add_live, self._stages_live = self._pd, self._pd_add, self._stages
+        self._pd_rm: dict[type, Any] = {}  # _pd's dicts and the unobserved sparse object stores
+        self._pd_live, self._pd_add_live, self._stages_live = (
+            self._pd_rm,
+            self._pd_add,
+            self._stages,
+        )
         self._cstages_live = self._cstages
         self._colset: set[type] = set()  # columnar types _prep validated
         self._plain: set[type] = set()  # object component types _prep accepted as they are
         self._fast: set[type] = set()  # ... and not observed: add_component's fast path
         self._watched: set[type] = set()  # types with an observer (no deferred fast path)
+        # Sparse-set storage (cgvr.ecs.sparse): per sparse type its store (the unobserved
+        # object stores also sit in _pd_add / _pd_rm: add/remove_component's fast paths);
+        # each store's ``version`` counts its changes (the per-entity query caches key on it);
+        # _table_only: types seen to be table-stored; _storage: per-world declarations
+        self._sparse: dict[type, SparseStore] = {}
+        self._table_only: set[type] = set()
+        self._storage: dict[type, Storage] = getattr(self, "_storage", {})
         self.system_times: dict[str, float] = {}
         self.ticks = 0
         self._table(frozenset())
@@ -646,7 +827,7 @@ class World:
             self._pd_live, self._pd_add_live, self._stages_live = _NONE, _NONE, _NONE
         else:
             self._pd_live, self._pd_add_live, self._stages_live = (
-                self._pd,
+                self._pd_rm,
                 self._pd_add,
                 self._stages,
             )
@@ -683,18 +864,191 @@ class World:
             t = alias
         schema = schema_of(t)
         if schema is None:
-            if self.strict:
+            sparse = self._store(t) is not None
+            if self.strict and not (sparse and "__ecs_name__" in t.__dict__):
                 raise ComponentTypeError(
                     f"{t.__name__} is not a @component type; this world is strict (columnar "
                     "only): declare it with @component and typed fields"
                 )
             if alias is None:
                 self._plain.add(t)
-                if t not in self._watched:
+                if not sparse and t not in self._watched:
                     self._fast.add(t)
             return t, comp
-        self._colset.add(t)
+        if t not in self._colset:
+            self._colset.add(t)
+            self._store(t)
         return t, to_record(t, schema, comp)
+
+    # -- sparse-set storage ------------------------------------------------------------------
+
+    def set_storage(self, component_type: type, storage: Storage) -> None:
+        """Store ``component_type`` as ``"sparse"`` (a sparse set: adding or removing it moves
+        no archetype row; for often-toggled tags) or ``"table"`` (archetype columns, the
+        default: contiguous columns for vectorized systems) in this world, overriding what the
+        class declares. Declare it before the type is first used in the world."""
+        if storage not in STORAGES:
+            raise EcsError(f"storage must be 'table' or 'sparse', not {storage!r}")
+        if not isinstance(component_type, type):
+            raise ComponentTypeError(f"{component_type!r} is not a component type")
+        used = (
+            component_type in self._known
+            or component_type in self._sparse
+            or component_type in self._plain
+            or component_type in self._colset
+        )
+        if used and self.storage(component_type) != storage:
+            raise EcsError(
+                f"{component_type.__name__} is already stored as {self.storage(component_type)!r}"
+                " in this world; set its storage before its first use (or declare it on the "
+                "class: @component(storage=...))"
+            )
+        self._storage[component_type] = storage
+        self._table_only.discard(component_type)
+
+    def storage(self, component_type: type) -> Storage:
+        """How this world stores ``component_type``: ``"table"`` or ``"sparse"``."""
+        return "sparse" if self._store(component_type) is not None else "table"
+
+    def _store(self, t: Any) -> SparseStore | None:
+        """The sparse store of ``t`` (made on first use of a sparse type), None for a table
+        type."""
+        s = self._sparse.get(t)
+        if s is not None or t in self._table_only:
+            return s
+        if not isinstance(t, type):
+            return None
+        storage = self._storage.get(t) or storage_of(t)
+        if storage != "sparse":
+            self._table_only.add(t)
+            return None
+        s = self._sparse[t] = (
+            ColumnStore(t, Table(-1, frozenset({t}))) if is_columnar(t) else ObjectStore(t)
+        )
+        if t not in self._watched and isinstance(s, ObjectStore):
+            self._pd_add[t] = self._pd_rm[t] = s  # add/remove_component's fast paths
+        return s
+
+    def _sparse_plan(
+        self, required: frozenset[type], without: frozenset[type]
+    ) -> list[tuple[Table, np.ndarray | None]]:
+        """The archetypes and rows matching a query with sparse terms: ``(table, rows)``,
+        rows ascending (None: every row). With a required sparse term the smallest sparse set
+        drives the search (its entities, filtered by the other sparse sets, grouped by the
+        archetype they live in); otherwise each matching archetype's rows are filtered."""
+        sp = self._sparse
+        req_s = [sp[t] for t in required if self._store(t) is not None]
+        wo_s = [sp[t] for t in without if self._store(t) is not None]
+        tables = self._match(
+            frozenset(t for t in required if t not in sp),
+            frozenset(t for t in without if t not in sp),
+        )
+        out: list[tuple[Table, np.ndarray | None]] = []
+        if req_s:
+            base = min(req_s, key=len)
+            n = len(base)
+            if not n or not tables:
+                return out
+            idx = base.entities() & INDEX_MASK
+            keep = np.ones(n, bool)
+            for s in req_s:
+                if s is not base:
+                    keep &= s.has_mask(idx)
+            for s in wo_s:
+                keep &= ~s.has_mask(idx)
+            idx = idx[keep]
+            tids = _i64(self._loc_t)[idx]
+            rows = _i64(self._loc_r)[idx]
+            by_id = {t.id: t for t in tables}
+            order = np.argsort(tids, kind="stable")
+            tids, rows = tids[order], rows[order]
+            cuts = np.flatnonzero(np.diff(tids)) + 1
+            for ts, rs in zip(np.split(tids, cuts), np.split(rows, cuts), strict=True):
+                table = by_id.get(int(ts[0])) if len(ts) else None
+                if table is not None:
+                    out.append((table, np.sort(rs)))
+            out.sort(key=lambda tr: tr[0].id)
+            return out
+        for table in tables:
+            n = table.n
+            if not n:
+                continue
+            if wo_s:
+                idx = table.entities[:n] & INDEX_MASK
+                keep = np.ones(n, bool)
+                for s in wo_s:
+                    keep &= ~s.has_mask(idx)
+                if not keep.all():
+                    if keep.any():
+                        out.append((table, np.flatnonzero(keep)))
+                    continue
+            out.append((table, None))
+        return out
+
+    def _ticks_at(
+        self, table: Table, rows: np.ndarray, ents: np.ndarray, t: type, kind: str
+    ) -> np.ndarray:
+        """The added or changed ticks of ``t`` for some rows of ``table`` (0 where absent)."""
+        s = self._sparse.get(t) if self._sparse else None
+        if s is not None:
+            return s.ticks_of(ents, kind)
+        have = rows >= 0
+        src = (table.added if kind == "added" else table.changed)[t][: table.n]
+        out = np.zeros(len(rows), np.uint64)
+        out[have] = src[rows[have]]
+        if kind == "changed" and t in table.chg_all:
+            out[have] = np.maximum(out[have], table.chg_all[t])
+        return out
+
+    def _tick_mask(self, batch: Batch, t: type, since: int, kind: str) -> np.ndarray:
+        table = batch.table
+        if batch.rows is None and not (self._sparse and t in self._sparse):
+            if kind == "added":
+                return table.added[t][: batch.n] > since
+            return table.changed_since(t, since)
+        rows = batch.rows if batch.rows is not None else np.arange(batch.n)
+        return self._ticks_at(table, rows, batch.entities, t, kind) > since
+
+    def _sget(self, s: SparseStore, entity: int) -> Any:
+        """What the per-entity API hands out for an entity's sparse component (_GONE: none)."""
+        if not s.columnar:
+            return s.vals.get(entity, _GONE)  # type: ignore[union-attr]
+        r = s.row(entity)  # type: ignore[union-attr]
+        return _GONE if r < 0 else self._sview(s, r, entity)  # type: ignore[arg-type]
+
+    def _sview(self, s: ColumnStore, r: int, entity: int) -> Any:
+        """A live view of row ``r`` of a columnar sparse store."""
+        tb, t = s.table, s.t
+        view = t.__ecs_view__.__new__(t.__ecs_view__)  # type: ignore[attr-defined]
+        view._world = self
+        view.entity = entity
+        view._cols = tb.fields[t]
+        view._ch = tb.changed_a[t]
+        view._row = r
+        view._ep = self._epoch
+        return view
+
+    def _sparse_add(self, entity: int, s: SparseStore, value: Any) -> None:
+        """Add or replace a sparse component now (outside a running system)."""
+        code = s.put(entity, value, self._change_tick)
+        if code == 2:
+            self._epoch += 1  # the columns were reallocated: live views re-locate
+        if code and self._extra:
+            self._extra.pop((entity, s.t), None)
+        if self._observers["add"].get(s.t):
+            self._notify("add", s.t, entity, self._sget(s, entity))
+
+    def _sparse_remove(self, entity: int, s: SparseStore) -> Any:
+        """Remove a sparse component now; returns its (detached) value."""
+        value = s.value(entity)
+        s.take(entity)
+        if s.columnar:
+            self._epoch += 1  # views of it (and of the row moved into its place) re-locate
+        if self._extra:
+            self._extra.pop((entity, s.t), None)
+        if self._observers["remove"].get(s.t):
+            self._notify("remove", s.t, entity, value)
+        return value
 
     def _place(self, entity: int, table: Table, values: dict[type, Any], ticks: dict) -> None:
         if table.rowobj:
@@ -763,9 +1117,17 @@ class World:
     def _view_row(self, view: ComponentView) -> tuple[Table, int, type]:
         """Where a view's component lives now (MissingComponentError once it was removed)."""
         table, row = self._where(view.entity)
+        t = view.component_type
+        s = self._sparse.get(t) if self._sparse else None
+        if s is not None:
+            r = s.row(view.entity)
+            if r < 0:
+                raise MissingComponentError(
+                    f"entity {view.entity} no longer has a {t.__name__} component (it was removed)"
+                )
+            return s.table, r, t
         if table.rowobj:
             self._retract(table)
-        t = view.component_type
         if t not in table.cols:
             raise MissingComponentError(
                 f"entity {view.entity} no longer has a {t.__name__} component (it was removed)"
@@ -786,6 +1148,19 @@ class World:
         self, table: Table, want: tuple[type, ...], rows: Iterable[int]
     ) -> Iterator[tuple[int, tuple[Any, ...]]]:
         ents = table.ents_a
+        sp = self._sparse
+        if sp and not sp.keys().isdisjoint(want):
+            for r in rows:
+                e = ents[r]
+                out = []
+                for t in want:
+                    if t in sp:
+                        c = self._sparse_get(e, t)
+                        out.append(None if c is _GONE else c)
+                    else:
+                        out.append(self._view(table, r, t, e) if t in table.type_set else None)
+                yield e, tuple(out)
+            return
         present = [t if t in table.type_set else None for t in want]
         for r in rows:
             e = ents[r]
@@ -852,6 +1227,8 @@ class World:
         """Let later create_entity calls of this signature be staged (see create_entity)."""
         if sig in self._stages or sig in self._cstages or len(set(sig)) != len(sig):
             return
+        if self._sparse and any(t in self._sparse for t in sig):
+            return  # sparse components take the immediate path
         if all(t in self._fast for t in sig):
             self._stages[sig] = (array("q"), [])
         else:
@@ -910,6 +1287,10 @@ class World:
 
     def _materialize(self, entity: int, items: list[tuple[type, Any]]) -> None:
         values = dict(items)
+        sparse = [t for t in values if self._store(t) is not None] if self._sparse else []
+        if sparse:
+            for t in sparse:
+                del values[t]
         key = frozenset(values)
         table = self._by_types.get(key)
         self._place(entity, table if table is not None else self._table(key), values, {})
@@ -917,6 +1298,8 @@ class World:
             for t in values:
                 if self._observers["add"].get(t):
                     self._notify("add", t, entity, self.component_for_entity(entity, t))
+        for t in sparse:
+            self._sparse_add(entity, self._sparse[t], dict(items)[t])
 
     def create_entities(
         self, count: int, *components: Any, columns: dict[type, dict[str, Any]] | None = None
@@ -934,6 +1317,30 @@ class World:
         for t in columns:
             if t not in items:
                 raise EcsError(f"columns names {t.__name__}, which is not among the components")
+        sparse = {t: items.pop(t) for t in list(items) if self._store(t) is not None}
+        for t in sparse:
+            if t in columns:
+                fields = set(schema_of(t).names) if schema_of(t) else set()  # type: ignore[union-attr]
+                for name in columns[t]:
+                    if name not in fields:
+                        raise EcsError(f"{t.__name__} has no field {name!r}")
+        ids = self._create_in_table(count, items, columns)
+        for t, value in sparse.items():
+            s = self._sparse[t]
+            s.put_many(ids, value, self._change_tick)
+            if t in columns and isinstance(s, ColumnStore):
+                rows = s.rows_of(ids & INDEX_MASK)
+                for name, values in columns[t].items():
+                    s.table.np[t][name][rows] = values
+            self._epoch += 1
+            if self._observers["add"].get(t):
+                for e in ids.tolist():
+                    self._notify("add", t, e, self._sget(s, e))
+        return ids
+
+    def _create_in_table(
+        self, count: int, items: dict[type, Any], columns: dict[type, dict[str, Any]]
+    ) -> np.ndarray:
         table = self._table(frozenset(items))
         if table.rowobj:
             self._retract(table)
@@ -1005,6 +1412,13 @@ class World:
             watched = [c for c in table.types if self._observers["remove"].get(c)]
             removed = [(c, self._value(table, row, c)) for c in watched]
             self._unplace(table, row)
+        for s in self._sparse.values():
+            if s.has(entity):
+                if self._observers["remove"].get(s.t):
+                    removed.append((s.t, s.value(entity)))
+                s.take(entity)
+                if s.columnar:
+                    self._epoch += 1
         for key in [k for k in self._extra if k[0] == entity] if self._extra else []:
             del self._extra[key]
         self._live.discard(entity)
@@ -1057,6 +1471,15 @@ class World:
         """
         d = self._pd_add_live.get(type(component))
         if d is not None and type(entity) is int and entity in self._live and type_alias is None:
+            if type(d) is ObjectStore:  # sparse: a few dict writes in its set, no move
+                vals = d.vals
+                if entity in vals:  # replaced: a new changed tick, the same added one
+                    d.ticks[entity] = (d.ticks[entity][0], self._change_tick)
+                else:
+                    d.ticks[entity] = self._tick2
+                vals[entity] = component
+                d.version += 1
+                return
             prev = d.setdefault(entity, component)
             if prev is not component:
                 d[entity] = (
@@ -1068,6 +1491,8 @@ class World:
         t, value = self._prep(component, type_alias)
         if self._running:
             self._buffer.append(("add", int(entity), t, value))
+        elif self._sparse and t in self._sparse:
+            self._sparse_add(int(entity), self._sparse[t], value)
         elif t in self._watched:
             self._add(int(entity), t, value)
         else:
@@ -1082,12 +1507,17 @@ class World:
         """The deferred-change dict of an unobserved type (made on first use)."""
         d = self._pd.get(t)
         if d is None:
-            d = self._pd[t] = {}
+            d = self._pd[t] = self._pd_rm[t] = {}
             if t in self._fast:
                 self._pd_add[t] = d
         return d
 
     def _add(self, entity: int, t: type, value: Any) -> None:
+        s = self._sparse.get(t)
+        if s is not None:
+            self._where(entity)
+            self._sparse_add(entity, s, value)
+            return
         table, row = self._where(entity)
         if table.rowobj:
             self._retract(table)
@@ -1121,6 +1551,30 @@ class World:
         Deferred like :meth:`add_component` when no system runs and nothing observes the type.
         """
         d = self._pd_live.get(component_type)
+        if type(d) is ObjectStore:  # sparse: a few dict deletions, no move
+            if type(entity) is int and entity in self._live:
+                vals = d.vals
+                if entity in vals:
+                    del d.ticks[entity]
+                    d.version += 1
+                    if self._extra:
+                        self._extra.pop((entity, component_type), None)
+                    return vals.pop(entity)
+                raise MissingComponentError(
+                    f"entity {entity} has no {component_type.__name__} component to remove"
+                )
+            d = None  # not a live int id: the checks below say why
+        if d is None and self._sparse and component_type in self._sparse:
+            self._index(entity)
+            s = self._sparse[component_type]
+            if not s.has(int(entity)):
+                raise MissingComponentError(
+                    f"entity {entity} has no {component_type.__name__} component to remove"
+                )
+            if self._running:
+                self._buffer.append(("remove", int(entity), component_type))
+                return s.value(int(entity))
+            return self._sparse_remove(int(entity), s)
         if (
             d is None
             and not self._running
@@ -1289,6 +1743,12 @@ class World:
         return self.remove_component(entity, component_type)
 
     def _remove(self, entity: int, t: type) -> None:
+        s = self._sparse.get(t)
+        if s is not None:
+            self._where(entity)
+            if s.has(entity):
+                self._sparse_remove(entity, s)
+            return
         table, row = self._where(entity)
         if t not in table.type_set:
             return
@@ -1333,6 +1793,19 @@ class World:
             return
         t, value = self._prep(component)
         ents, groups = self._group(entities)
+        s = self._sparse.get(t) if self._sparse else None
+        if s is not None:  # one block append (and in-place replacements) in the sparse set
+            if len(ents):
+                if self._extra:
+                    for e in ents.tolist():
+                        if not s.has(e):
+                            self._extra.pop((e, t), None)
+                s.put_many(ents, value, self._change_tick)
+                self._epoch += 1
+            if self._observers["add"].get(t):
+                for e in ents.tolist():
+                    self._notify("add", t, e, self._sget(s, e))
+            return
         all_rows = self._bulk_rows
         tick = self._change_tick
         for tid, sel in groups.items():
@@ -1364,6 +1837,20 @@ class World:
                 self.try_remove_component(int(e), component_type)
             return
         ents, groups = self._group(entities)
+        s = self._sparse.get(component_type) if self._sparse else None
+        if s is not None:  # one vectorized swap-remove in the sparse set
+            watched = bool(self._observers["remove"].get(component_type))
+            old = []
+            if watched:
+                old = [(e, s.value(e)) for e in ents.tolist() if s.has(e)]
+            gone = s.take_many(ents) if len(ents) else ents
+            if self._extra:
+                for e in gone.tolist():
+                    self._extra.pop((e, component_type), None)
+            self._epoch += 1
+            for e, v in old:
+                self._notify("remove", component_type, e, v)
+            return
         all_rows = self._bulk_rows
         watched = bool(self._observers["remove"].get(component_type))
         old: list[tuple[int, Any]] = []
@@ -1461,15 +1948,32 @@ class World:
 
     def has_component(self, entity: int, component_type: type) -> bool:
         table, _ = self._where(entity)
+        s = self._sparse.get(component_type) if self._sparse else None
+        if s is not None:
+            return s.has(int(entity))
         return component_type in table.type_set
 
     def has_components(self, entity: int, *component_types: type) -> bool:
         table, _ = self._where(entity)
-        return all(t in table.type_set for t in component_types)
+        sp = self._sparse
+        return all(
+            sp[t].has(int(entity)) if t in sp else t in table.type_set for t in component_types
+        )
+
+    def _sparse_get(self, entity: int, t: type) -> Any:
+        """A sparse component of a live entity (its view / object), or _GONE."""
+        return self._sget(self._sparse[t], int(entity))
 
     def component_for_entity(self, entity: int, component_type: type) -> Any:
         """The (first) component of a type: a live view for columnar types; KeyError if none."""
         table, row = self._where(entity)
+        if self._sparse and component_type in self._sparse:
+            got = self._sparse_get(entity, component_type)
+            if got is _GONE:
+                raise MissingComponentError(
+                    f"entity {entity} has no {component_type.__name__} component"
+                )
+            return got
         if component_type not in table.type_set:
             raise MissingComponentError(
                 f"entity {entity} has no "
@@ -1479,25 +1983,38 @@ class World:
 
     def try_component(self, entity: int, component_type: type) -> Any | None:
         table, row = self._where(entity)
+        if self._sparse and component_type in self._sparse:
+            got = self._sparse_get(entity, component_type)
+            return None if got is _GONE else got
         if component_type not in table.type_set:
             return None
         return self._view(table, row, component_type, int(entity))
 
     def try_components(self, entity: int, *component_types: type) -> tuple[Any, ...] | None:
         table, row = self._where(entity)
-        if not all(t in table.type_set for t in component_types):
+        if not self.has_components(entity, *component_types):
             return None
-        return tuple(self._view(table, row, t, int(entity)) for t in component_types)
+        return tuple(self._get_at(table, row, t, int(entity)) for t in component_types)
+
+    def _get_at(self, table: Table, row: int, t: type, entity: int) -> Any:
+        """A component the entity (in ``table`` at ``row``) has, table or sparse."""
+        if self._sparse and t in self._sparse:
+            return self._sparse_get(entity, t)
+        return self._view(table, row, t, entity)
 
     def components_for_entity(self, entity: int, component_type: type | None = None) -> Any:
         """All components of the entity (a tuple, as esper), or with a type all of that type
         (a list, the paper's ``OfType<>``: first the main one, then the appended ones)."""
         table, row = self._where(entity)
         if component_type is None:
-            return tuple(self._view(table, row, t, int(entity)) for t in table.types)
-        if component_type not in table.type_set:
+            own = tuple(self._view(table, row, t, int(entity)) for t in table.types)
+            if not self._sparse:
+                return own
+            extra = (self._sparse_get(entity, t) for t in self._sparse)
+            return own + tuple(c for c in extra if c is not _GONE)
+        if not self.has_component(entity, component_type):
             return []
-        first = self._view(table, row, component_type, int(entity))
+        first = self._get_at(table, row, component_type, int(entity))
         return [first, *self._extra.get((int(entity), component_type), [])]
 
     def get_component(self, component_type: type) -> list[tuple[int, Any]]:
@@ -1513,10 +2030,20 @@ class World:
     def _cached_rows(self, types: tuple[type, ...]) -> list[tuple[int, tuple[Any, ...]]]:
         if self._dirty:
             self._sync()
+        if self._sparse and any(self._store(t) is not None for t in types):
+            return self._sparse_rows(types)
         hit = self._rows_cache.get(types)
         if hit is not None and hit[0] == self._epoch:
             return hit[1]
         out: list[tuple[int, tuple[Any, ...]]] = []
+        with _gc_paused():
+            self._build_rows(types, out)
+        if len(self._rows_cache) > 256:
+            self._rows_cache.clear()
+        self._rows_cache[types] = (self._epoch, out)
+        return out
+
+    def _build_rows(self, types: tuple[type, ...], out: list[Any]) -> None:
         for table in self._match(frozenset(types), frozenset()):
             n = table.n
             if not n:
@@ -1534,9 +2061,64 @@ class World:
                         [self._view(table, r, t, e) for r, e in enumerate(table.ents_a[:n])]
                     )
             out.extend(zip(table.ents_a[:n].tolist(), zip(*cols, strict=True), strict=True))
-        if len(self._rows_cache) > 256:
-            self._rows_cache.clear()
-        self._rows_cache[types] = (self._epoch, out)
+
+    def _sparse_rows(self, types: tuple[type, ...]) -> list[tuple[int, tuple[Any, ...]]]:
+        """get_components over types of which some are sparse: the (entity, components)
+        list built from :meth:`_sparse_plan` (live views for columnar values), cached until
+        the next structural change."""
+        key = self._skey()
+        hit = self._srows_cache.get(types)
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        out: list[tuple[int, tuple[Any, ...]]] = []
+        with _gc_paused():
+            self._build_sparse_rows(types, out)
+        if len(self._srows_cache) > 256:
+            self._srows_cache.clear()
+        key = self._skey()  # retracting row objects while building bumps the epoch
+        self._srows_cache[types] = (key, out)
+        return out
+
+    def _build_sparse_rows(self, types: tuple[type, ...], out: list[Any]) -> None:
+        sp = self._sparse
+        for table, rows in self._sparse_plan(frozenset(types), frozenset()):
+            if table.rowobj:
+                self._retract(table)
+            rl = rows.tolist() if rows is not None else list(range(table.n))
+            es = list(map(table.ents_a.__getitem__, rl))
+            cols: list[list[Any]] = []
+            for t in types:
+                s = sp.get(t)
+                if isinstance(s, ColumnStore):
+                    srows = s.rows_of(np.array(es, np.int64) & INDEX_MASK).tolist()
+                    cols.append(self._views(s.table, t, srows, es))
+                elif s is not None:
+                    cols.append(list(map(s.vals.__getitem__, es)))
+                elif t in table.objs:
+                    cols.append(list(map(table.objs[t].__getitem__, rl)))
+                else:
+                    cols.append(self._views(table, t, rl, es))
+            out.extend(zip(es, zip(*cols, strict=True), strict=True))
+
+    def _skey(self) -> tuple[int, ...]:
+        """What a cached per-entity list with sparse types depends on."""
+        return (self._epoch, *[s.version for s in self._sparse.values()])
+
+    def _views(self, table: Table, t: type, rows: list[int], ents: list[int]) -> list[Any]:
+        """Live views of columnar ``t`` at ``rows`` of ``table`` (one per entity)."""
+        cls = t.__ecs_view__  # type: ignore[attr-defined]
+        new = cls.__new__
+        cols, ch, ep = table.fields[t], table.changed_a[t], self._epoch
+        out = []
+        for r, e in zip(rows, ents, strict=True):
+            v = new(cls)
+            v._world = self
+            v.entity = e
+            v._cols = cols
+            v._ch = ch
+            v._row = r
+            v._ep = ep
+            out.append(v)
         return out
 
     def _row_objects(self, table: Table, t: type) -> list[Any]:
@@ -1545,11 +2127,19 @@ class World:
         which everything else that touches the table's columns does first."""
         n = table.n
         cls = t.__ecs_row__  # type: ignore[attr-defined]
-        objs = list(map(cls.__new__, itertools.repeat(cls, n)))
+        spare = table.spare.pop(t, None)
+        if spare is not None and spare[0] == table.layout:  # the same rows: reuse them
+            objs, spare_vecs = spare[1], spare[2]
+        else:
+            objs = list(map(cls.__new__, itertools.repeat(cls, n)))
+            spare_vecs = None
         views = table.np[t]
         for spec in table.specs[t]:
             vals = views[spec.name][:n]
             if spec.kind == "vec":  # NumPy views of the rows, and a copy to see writes by
+                if spare_vecs is not None:  # the objects point at these views already
+                    table.rowvec[(t, spec.name)] = (spare_vecs[spec.name], vals.copy())
+                    continue
                 py = list(vals)
                 table.rowvec[(t, spec.name)] = (py, vals.copy())
             elif spec.kind == "enum":
@@ -1560,7 +2150,8 @@ class World:
             else:
                 py = vals.tolist()
             _each(map(cls.__dict__[spec.name].__set__, objs, py))
-        _each(map(ComponentView.entity.__set__, objs, table.ents_a[:n].tolist()))  # type: ignore[attr-defined]
+        if spare_vecs is None:
+            _each(map(ComponentView.entity.__set__, objs, table.ents_a[:n].tolist()))  # type: ignore[attr-defined]
         table.rowobj[t] = objs
         self._epoch += 1  # live views of these rows re-locate, and so call _retract first
         return objs
@@ -1625,8 +2216,27 @@ class World:
         snap[...] = col
         return diff
 
+    def _settle_vecs(self) -> None:
+        """Mark changed the Vec fields written in place through live views (``v.xy[0] += 1``
+        goes straight to the column, unseen by the view's setter): each field read through a
+        view since the last safe point is compared with the copy taken at that read."""
+        watch, self._vwatch = self._vwatch, {}
+        tick = self._change_tick
+        for view, name, snap in watch.values():
+            try:
+                if view._ep != self._epoch:
+                    view._locate()
+                if not np.array_equal(view._cols[name][view._row], snap):
+                    view._ch[view._row] = tick
+            except (MissingComponentError, StaleEntityError, EcsError):
+                continue  # removed or deleted since: nothing left to mark
+        self._vwatch.clear()  # reads made while locating are not writes
+
     def _write_back_all(self) -> None:
-        """Attribute the writes made through row objects to the tick now ending."""
+        """Attribute the writes made through row objects (and Vec fields of live views) to the
+        tick now ending."""
+        if self._vwatch:
+            self._settle_vecs()
         for table in self._tables:
             for t, objs in table.rowobj.items():
                 self._write_back(table, t, objs)
@@ -1642,12 +2252,26 @@ class World:
         for t, objs in list(table.rowobj.items()):
             self._write_back(table, t, objs)
             del table.rowobj[t]
+            vecs = {}
             for spec in table.specs[t]:
-                table.rowvec.pop((t, spec.name), None)
+                rv = table.rowvec.pop((t, spec.name), None)
+                if rv is not None:
+                    vecs[spec.name] = rv[0]
             view_cls = t.__ecs_view__  # type: ignore[attr-defined]
             cols, ch, ep = table.fields[t], table.changed_a[t], self._epoch + 1
-            refs = list(map(sys.getrefcount, objs))
-            for r in [r for r, c in enumerate(refs) if c > 2]:
+            refs = np.fromiter(map(sys.getrefcount, objs), np.int64, len(objs))
+            held = np.flatnonzero(refs > 2).tolist()
+            if len(held) <= len(objs) // 2:  # kept for the next per-entity loop, the held
+                spare = list(objs)  # ones (about to become views) replaced by new objects
+                row_cls = type(objs[0]) if objs else None
+                for r in held:
+                    o = row_cls.__new__(row_cls)  # type: ignore[union-attr]
+                    o.entity = objs[r].entity
+                    for name, py in vecs.items():
+                        setattr(o, name, py[r])
+                    spare[r] = o
+                table.spare[t] = (table.layout, spare, vecs)
+            for r in held:
                 o = objs[r]
                 o.__class__ = view_cls
                 o._world = self
@@ -1662,6 +2286,8 @@ class World:
         systems, observers, watched = self._systems, self._observers, self._watched
         self.__init__(strict=self.strict)  # type: ignore[misc]
         self._systems, self._observers, self._watched = systems, observers, watched
+        for t in watched:
+            self._fast.discard(t)
 
     # -- queries ------------------------------------------------------------------------------
 
@@ -1696,6 +2322,7 @@ class World:
             self._sync()
         self._write_back_all()
         self._change_tick += 1
+        self._tick2 = (self._change_tick, self._change_tick)
         return self._change_tick - 1
 
     # -- deferral -----------------------------------------------------------------------------
@@ -1766,6 +2393,7 @@ class World:
         self._watched.add(t)
         self._fast.discard(t)
         self._pd.pop(t, None)
+        self._pd_rm.pop(t, None)
         self._pd_add.pop(t, None)
         for stages in (self._stages, self._cstages):
             for sig in [sig for sig in stages if t in sig]:
@@ -1859,6 +2487,7 @@ class World:
             self._write_back_all()
             system.last_tick = self._change_tick
             self._change_tick += 1
+            self._tick2 = (self._change_tick, self._change_tick)
         self.ticks += 1
 
     # -- inspection ---------------------------------------------------------------------------
@@ -1881,6 +2510,10 @@ class World:
         return {
             "entities": sum(t.n for t in self._tables),
             "archetypes": archetypes,
+            "sparse": [
+                {"component": getattr(t, "__ecs_name__", t.__name__), "entities": len(s)}
+                for t, s in self._sparse.items()
+            ],
             "archetype_count": len(self._tables),
             "ticks": self.ticks,
             "systems": [

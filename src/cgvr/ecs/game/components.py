@@ -55,14 +55,15 @@ class Drawable:
     sprite: Sprite = Sprite.SHIP
 
 
-@component(registry=GAME_REGISTRY)
+@component(registry=GAME_REGISTRY, storage="sparse")
 class UserMove:
-    """Controlled by the keyboard (the user system runs first)."""
+    """Controlled by the keyboard (the user system runs first). Sparse-set storage: handing
+    the ship over (the swap below) moves none of the ship's other components."""
 
     speed: float = 260.0
 
 
-@component(registry=GAME_REGISTRY)
+@component(registry=GAME_REGISTRY, storage="sparse")
 class AIMove:
     """Controlled by the computer: swap it with UserMove to hand over the ship (§1.1)."""
 

@@ -30,6 +30,9 @@ function render(job, snap) {
   $("archetypes").tBodies[0].replaceChildren(...snap.archetypes.map((a) =>
     el("tr", { dataset: { components: a.components.join("+") } },
       el("td", {}, a.entities), el("td", {}, chips(a)))));
+  $("sparse").tBodies[0].replaceChildren(...(snap.sparse || []).map((s) =>
+    el("tr", { dataset: { component: s.component } },
+      el("td", {}, s.entities), el("td", {}, el("span", { class: "ecs-chip" }, s.component)))));
   const total = snap.systems.reduce((s, x) => s + x.ms, 0) || 1;
   $("systems").tBodies[0].replaceChildren(...snap.systems.map((s) =>
     el("tr", { dataset: { system: s.name } },
