@@ -4,6 +4,8 @@
   automatic annotation, then the GMG of §3.2.1) — anchor: the issue's 10 s on 2 cores;
 * synthesis for 60 s of speech (pitch accents every 0.4–1.6 s, the default graph) — anchor: the
   issue's 0.5 s;
+* no pops: the peak hand speed in the transitions of that synthesis over the source clips'
+  95th percentile — anchor: the issue's bound, 1;
 * a naive posture-distance loop (one scipy Rotation pair at a time, as a straightforward
   implementation would do) run side by side with the vectorized one, on the same node pairs;
 * automatic annotation vs the generator's exact phases: median boundary error (anchor 2 frames)
@@ -138,6 +140,41 @@ def synthesis(seconds: float = 60.0) -> dict:
     )
 
 
+def no_pops(seconds: float = 60.0) -> dict:
+    """The issue's "no pops" figure: the fastest hand speed in any transition window of a
+    synthesis, over the 95th percentile of the hand speed inside the source clips (≤ 1)."""
+    from cgvr.core.skeleton import world_positions
+    from cgvr.gesture import default_graph, synthesize_from_accents
+
+    def speed(m) -> np.ndarray:  # type: ignore[no-untyped-def]
+        hands = [m.skeleton.index("LeftHand"), m.skeleton.index("RightHand")]
+        p = world_positions(m)[:, hands]
+        return np.linalg.norm(np.diff(p, axis=0), axis=-1).max(axis=1) * m.fps
+
+    g = default_graph()
+    p95 = np.percentile(np.concatenate([speed(m) for k, m in g.motions.items() if k != "rest"]), 95)
+    rng = np.random.default_rng(1)
+    acc, t = [], 0.6
+    while t < seconds - 0.5:
+        acc.append((t, float(rng.uniform(0.1, 1.0))))
+        t += rng.uniform(0.4, 1.6)
+    anim = synthesize_from_accents(g, acc, seconds)
+    v = speed(anim.motion)
+    frames: list[int] = []
+    for p in anim.timeline:
+        f0 = int(np.ceil((p.start_time - p.pad_frames / g.fps) * g.fps - 1e-6))
+        frames += range(max(f0 - 1, 0), min(f0 + p.blend_frames, len(v)))
+    peak = float(v[np.array(frames)].max() / p95)
+    return _row(
+        f"no pops: peak hand speed in {len(anim.timeline)} transitions / source p95",
+        "x",
+        peak,
+        "issue bound (the source clips' 95th percentile)",
+        1.0,
+        True,
+    )
+
+
 def annotation_accuracy() -> list[dict]:
     from cgvr.gesture import annotate_motion, default_databases
 
@@ -174,6 +211,7 @@ def rows(minutes: float = 6.0, seconds: float = 60.0) -> list[dict]:
     return [
         *graph_build(minutes),
         synthesis(seconds),
+        no_pops(seconds),
         naive_distance(),
         *annotation_accuracy(),
     ]

@@ -7,7 +7,6 @@ the checkout as it was).
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 from pathlib import Path
@@ -125,41 +124,65 @@ def test_generate_play_and_profiles(
     tab.assert_clean()
 
 
-@pytest.mark.browser
-def test_simultaneous_generations_from_separate_contexts(studio_browser, studio_url) -> None:  # type: ignore[no-untyped-def]
-    """Generations started at once from two more browser contexts equal the one made alone.
+SHORT = "Gestures follow the voice."
 
-    (3 contexts here; the 10-request case runs at HTTP level in test_bodyspeech_studio_api.py,
-    10 chromium contexts would not fit the test-time budget on 2 cores.)
-    """
+
+@pytest.mark.browser
+def test_ten_simultaneous_generations_from_separate_contexts(studio_browser, studio_url) -> None:  # type: ignore[no-untyped-def]
+    """The issue's concurrency check: 10 generations started at once from 10 browser contexts
+    (one chromium) all finish, each byte-for-byte the glb of the same request made alone; a
+    short recording keeps it within the test budget."""
+    import io
+
+    import soundfile as sf
+
+    from cgvr.speech import synthesize
+
+    syn = synthesize(SHORT)
+    buf = io.BytesIO()
+    sf.write(buf, np.asarray(syn.audio, dtype=np.float32), int(syn.sample_rate), format="WAV")
     script = """async (body) => {
       const r = await fetch('/api/bodyspeech/generate', {method: 'POST',
         headers: {'content-type': 'application/json'}, body: JSON.stringify(body)});
+      if (!r.ok) return {error: `${r.status} ${await r.text()}`};
       const {job} = await r.json();
       for (;;) {
         const j = await (await fetch(`/api/jobs/${job}`)).json();
         if (['done', 'failed', 'cancelled'].includes(j.status)) {
           if (j.status !== 'done') return {error: j.error};
           const glb = j.outputs.find((o) => o.name.endsWith('.glb'));
-          const buf = await (await fetch(glb.url)).arrayBuffer();
-          const d = await crypto.subtle.digest('SHA-256', buf);
+          const bytes = await (await fetch(glb.url)).arrayBuffer();
+          const d = await crypto.subtle.digest('SHA-256', bytes);
           const hex = Array.from(new Uint8Array(d), (b) => b.toString(16).padStart(2, '0'));
-          return {sha: hex.join('')};
+          return {sha: hex.join(''), size: bytes.byteLength};
         }
         await new Promise((res) => setTimeout(res, 100));
       }
     }"""
-    contexts = [studio_browser.new_context() for _ in range(3)]
-    pages = [c.new_page() for c in contexts]
-    for p in pages:
-        p.goto(f"{studio_url}/bodyspeech/", wait_until="domcontentloaded")
-    alone = pages[0].evaluate(script, BODY)
-    assert "sha" in alone, alone
-    # start two at once (each page keeps its promise), then collect
-    for p in pages[1:]:
-        p.evaluate(f"(body) => {{ window.__bs = ({script})(body); return true; }}", BODY)
-    results = [p.evaluate("() => window.__bs") for p in pages[1:]]
-    for c in contexts:
-        c.close()
-    assert [r.get("sha") for r in results] == [alone["sha"]] * 2, results
-    assert len(alone["sha"]) == len(hashlib.sha256(b"").hexdigest())
+    contexts = [studio_browser.new_context() for _ in range(11)]
+    try:
+        pages = [c.new_page() for c in contexts]
+        errors: list[str] = []
+        for p in pages:
+            p.on("pageerror", lambda e: errors.append(str(e)))
+            p.goto(f"{studio_url}/bodyspeech/", wait_until="domcontentloaded")
+        up = pages[0].request.post(
+            f"{studio_url}/api/bodyspeech/audio",
+            multipart={"file": {"name": "short.wav", "mimeType": "audio/wav",
+                                "buffer": buf.getvalue()}},
+        )  # fmt: skip
+        assert up.ok, up.text()
+        body = {"upload": up.json()["upload"], "transcript": SHORT, "gesture_emphasis": 0.4,
+                "face_emphasis": 0.3, "seed": 7}  # fmt: skip
+        alone = pages[0].evaluate(script, body)
+        assert "sha" in alone and alone["size"] > 10_000, alone
+        # start ten at once (each page keeps its promise), then collect
+        for p in pages[1:]:
+            p.evaluate(f"(body) => {{ window.__bs = ({script})(body); return true; }}", body)
+        results = [p.evaluate("() => window.__bs") for p in pages[1:]]
+        assert len(results) == 10
+        assert [r.get("sha") for r in results] == [alone["sha"]] * 10, results
+        assert not errors, errors
+    finally:
+        for c in contexts:
+            c.close()

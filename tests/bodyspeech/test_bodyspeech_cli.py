@@ -162,3 +162,19 @@ def test_help_explains_with_examples(capsys) -> None:  # type: ignore[no-untyped
     with pytest.raises(SystemExit):
         main(["bodyspeech-profile", "new", "--help"])
     assert "--threshold" in capsys.readouterr().out
+
+
+def test_benchmark_runs_at_a_tiny_size() -> None:
+    """benchmarks/bodyspeech.py (its rows, new-process runs included) at 4 s of speech."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("bench_bs", root / "benchmarks" / "bodyspeech.py")
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rows = mod.rows(4.0, first_run=False)  # (the first run builds the default graph: slow)
+    keys = {"figure", "unit", "ours", "anchor", "anchor_value", "ratio"}
+    assert all(set(r) == keys and r["ours"] > 0 for r in rows)
+    names = " ".join(r["figure"] for r in rows)
+    assert "cold, new process" in names and "stage gesture (cold, new process)" in names

@@ -270,7 +270,10 @@ def test_gesture_sliders_hold_numerically(sample_speech) -> None:  # type: ignor
 
 
 def test_blender_imports_the_glb(face_only, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    """Blender (3.4+, headless) imports the glb with its armature, shape keys and one action."""
+    """Blender (3.4+, headless, its bundled glTF importer) imports the glb: one armature with
+    the avatar's bones, the mesh's shape keys, and animation (bone and shape-key actions) that
+    lasts as long as the speech."""
+    import json
     import shutil
     import subprocess
 
@@ -280,17 +283,32 @@ def test_blender_imports_the_glb(face_only, tmp_path: Path) -> None:  # type: ig
     glb = write_bodyspeech_glb(tmp_path / "b.glb", face_only)
     script = tmp_path / "check.py"
     script.write_text(
-        "import bpy, sys\n"
+        "import bpy, json\n"
         "bpy.ops.wm.read_factory_settings(use_empty=True)\n"
         f"bpy.ops.import_scene.gltf(filepath={str(glb)!r})\n"
         "arm = [o for o in bpy.data.objects if o.type == 'ARMATURE']\n"
         "mesh = [o for o in bpy.data.objects if o.type == 'MESH']\n"
-        "keys = mesh[0].data.shape_keys.key_blocks if mesh and mesh[0].data.shape_keys else []\n"
-        "print('CHECK', len(arm), len(keys), sorted(a.name for a in bpy.data.actions))\n"
+        "sk = mesh[0].data.shape_keys if mesh else None\n"
+        "acts = {a.name: list(a.frame_range) for a in bpy.data.actions}\n"
+        "curves = {a.name: len(a.fcurves) for a in bpy.data.actions}\n"
+        "print('CHECK ' + json.dumps({'armatures': len(arm), 'bones': len(arm[0].data.bones) "
+        "if arm else 0, 'keys': len(sk.key_blocks) if sk else 0, 'actions': acts, "
+        "'curves': curves, 'fps': bpy.context.scene.render.fps}))\n"
     )
-    out = subprocess.run([blender, "-b", "--python", str(script)], capture_output=True,
-                         text=True, timeout=300)  # fmt: skip
-    line = next((ln for ln in out.stdout.splitlines() if ln.startswith("CHECK")), "")
+    out = subprocess.run([blender, "-b", "--factory-startup", "--python", str(script)],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    line = next((ln for ln in out.stdout.splitlines() if ln.startswith("CHECK ")), "")
     assert line, out.stdout[-2000:] + out.stderr[-2000:]
-    _, arms, keys, *_ = line.split(" ", 3)
-    assert int(arms) == 1 and int(keys) > 60 and "bodyspeech" in line
+    got = json.loads(line[len("CHECK ") :])
+    av = load_avatar()
+    assert got["armatures"] == 1 and got["bones"] == av.skeleton.num_joints
+    assert got["keys"] == len(av.morph_names) + 1  # + Blender's "Basis"
+    acts = got["actions"]
+    assert acts and any("bodyspeech" in name for name in acts), acts
+    # the animation covers the speech: last keyframe at the duration (Blender frames at its fps)
+    duration = face_only.times[-1]
+    last = max(r[1] for r in acts.values())
+    first = min(r[0] for r in acts.values())
+    assert (last - first) / got["fps"] == pytest.approx(duration, abs=2.0 / got["fps"]), got
+    # bone channels and shape-key channels both came in
+    assert sum(got["curves"].values()) > av.skeleton.num_joints

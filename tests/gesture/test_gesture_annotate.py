@@ -197,3 +197,100 @@ def test_bad_parameters() -> None:
     handless = Motion.rest(Skeleton(["root", "a"], [-1, 0], np.zeros((2, 3))), 8)
     with pytest.raises(InputError, match="no hand joints"):
         annotate_motion(handless, AnnotateParams(hands=("Paw",)))
+
+
+def test_csv_annotation_round_trip_is_found_beside_the_bvh_and_reads_like_the_json(
+    tmp_path: Path,
+) -> None:
+    """The CSV (columns gesture_id, phase, start, end, apex) holds what the JSON holds: read
+    back with Python's csv module (independent of our reader) and through load_database."""
+    import csv
+
+    db = default_databases()[0]
+    bvh = tmp_path / "talk.bvh"
+    write_gesture_bvh(bvh, db.motion)
+    p = write_annotation(tmp_path / "talk.gestures.csv", db.phrases, db.motion.num_frames, 30.0)
+    lines = p.read_text().splitlines()
+    assert f"# frames: {db.motion.num_frames}" in lines
+    rows = list(csv.DictReader(ln for ln in lines if not ln.startswith("#")))
+    assert list(rows[0]) == ["gesture_id", "phase", "start", "end", "apex"]
+    want = [(g.name, ph.kind, ph.start, ph.end, ph.apex) for g in db.phrases for ph in g.phases]
+    got = [
+        (r["gesture_id"], r["phase"], int(r["start"]), int(r["end"]),
+         int(r["apex"]) if r["apex"] else None)
+        for r in rows
+    ]  # fmt: skip
+    assert got == want
+    loaded = load_database(bvh)  # no JSON beside it: the CSV is found
+    assert loaded.meta["annotation"].endswith("talk.gestures.csv")
+    assert [[p.to_dict() for p in g.phases] for g in loaded.phrases] == [
+        [p.to_dict() for p in g.phases] for g in db.phrases
+    ]
+    # a spreadsheet's CSV: no comment lines, columns reordered, an extra column, CRLF
+    sheet = tmp_path / "sheet.csv"
+    sheet.write_text(
+        "apex,end,start,phase,gesture_id,note\r\n,20,10,preparation,g1,x\r\n27,28,20,stroke,g1,\r\n"
+        ",40,28,retraction,g1,\r\n"
+    )
+    phrases, header = read_annotation(sheet, frames=100)
+    assert [(g.name, g.start, g.end) for g in phrases] == [("g1", 10, 40)]
+    assert phrases[0].stroke.apex == 27 and "frames" not in header
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("gesture_id,phase,start\ng,stroke,1\n", "missing column.*end"),
+        ("gesture_id,phase,start,end,apex\ng,stroke,a,9,\n", "line 2: start must be a frame"),
+        ("gesture_id,phase,start,end,apex\ng,stroke,1.5,9,\n", "whole frame"),
+        ("gesture_id,phase,start,end,apex\ng,wave,1,9,\n", "line 2: phase 'wave'"),
+        ("gesture_id,phase,start,end,apex\ng,hold,1,9,3\n", "only strokes have an apex"),
+        ("gesture_id,phase,start,end,apex\n,stroke,1,9,\n", "empty gesture_id"),
+        ("# frames: 120\ngesture_id,phase,start,end,apex\ng,stroke,1,9,\n", "120 frames but"),
+        ("gesture_id,phase,start,end,apex\ng,stroke,90,140,100\n", "BVH has 100"),
+        ("# frames: many\n", "frames must be a whole number"),
+        ("# just a comment\n", "no header row"),
+        ("gesture_id,phase,start,end,apex\ng,stroke,9,3,\n", "empty"),
+    ],
+)
+def test_bad_csv_annotations(tmp_path: Path, text: str, match: str) -> None:
+    p = tmp_path / "a.gestures.csv"
+    p.write_text(text)
+    with pytest.raises(InputError, match=match):
+        read_annotation(p, frames=100)
+
+
+def fuzz_annotation_csv(data: bytes) -> None:
+    """Fuzz target (for fuzz/targets.py): any bytes are either a valid annotation or one
+    InputError; never another exception."""
+    import contextlib
+
+    from cgvr.gesture.annotate import parse_annotation, parse_annotation_csv
+
+    text = data.decode("utf-8", errors="replace")
+    with contextlib.suppress(InputError):
+        parse_annotation(parse_annotation_csv(text), frames=200)
+
+
+def test_fuzz_target_for_the_csv_reader() -> None:
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    row = st.tuples(
+        st.sampled_from(["g1", "g2", "", "x,y"]),
+        st.sampled_from(["preparation", "stroke", "hold", "retraction", "wave", ""]),
+        st.one_of(st.integers(-5, 250).map(str), st.sampled_from(["", "nan", "1e9", "a"])),
+        st.one_of(st.integers(-5, 250).map(str), st.sampled_from(["", "inf", "2.5"])),
+        st.one_of(st.integers(-5, 250).map(str), st.just("")),
+    ).map(",".join)
+    head = st.sampled_from(
+        ["gesture_id,phase,start,end,apex", "phase,gesture_id,end,start", "a,b", "# frames: 7"]
+    )
+
+    @settings(max_examples=300, deadline=None)
+    @given(head, st.lists(row, max_size=8), st.binary(max_size=40))
+    def run(h: str, rows: list[str], noise: bytes) -> None:
+        fuzz_annotation_csv(("\n".join([h, *rows]) + "\n").encode())
+        fuzz_annotation_csv(noise)
+
+    run()

@@ -22,6 +22,9 @@ def _module():  # type: ignore[no-untyped-def]
 def test_benchmark_rows_at_tiny_size() -> None:
     mod = _module()
     rows = [*mod.graph_build(minutes=0.4), mod.synthesis(seconds=6.0), mod.naive_distance(64)]
+    pops = mod.no_pops(seconds=8.0)
+    assert 0 < pops["ours"] <= 1.0  # the strict criterion, through the benchmark's own measure
+    rows.append(pops)
     for r in rows:
         assert set(r) == KEYS and r["ours"] > 0
         assert r["ratio"] == round(r["anchor_value"] / max(r["ours"], 1e-9), 3)

@@ -315,3 +315,29 @@ def test_help_explains_with_examples(capsys) -> None:  # type: ignore[no-untyped
         assert e.value.code == 0
         assert "examples:" in capsys.readouterr().out
     assert np.isfinite(1.0)
+
+
+def test_annotate_to_csv_and_graph_from_it(capsys, tmp_path: Path, user_bvh: Path) -> None:  # type: ignore[no-untyped-def]
+    """`annotate -o X.csv` writes the CSV; beside the BVH it is used like the JSON; a CSV that
+    disagrees with the BVH is one clear error."""
+    import shutil
+
+    bvh = tmp_path / "talk.bvh"
+    shutil.copy(user_bvh, bvh)
+    csv_path = tmp_path / "talk.gestures.csv"
+    r = run(capsys, "gesture", "annotate", bvh, "-o", csv_path, "--json")
+    assert r.returncode == 0, r.stderr
+    assert csv_path.read_text().count("\n") > 20 and ",stroke," in csv_path.read_text()
+    r = run(capsys, "gesture", "graph", bvh, "-o", tmp_path / "t.gmg", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["gps_final"] > 10 and "talk.gestures.csv" in r.stderr
+    text = csv_path.read_text().replace("# frames: ", "# frames: 1")
+    csv_path.write_text(text)
+    err = one_error(run(capsys, "gesture", "graph", bvh, "-o", tmp_path / "u.gmg"))
+    assert "frames but the BVH has" in err and not (tmp_path / "u.gmg").exists()
+    csv_path.write_text("gesture_id,phase,start\n")
+    assert "missing column" in one_error(
+        run(capsys, "gesture", "graph", bvh, "-o", tmp_path / "u.gmg")
+    )
+    err = one_error(run(capsys, "gesture", "annotate", bvh, "-o", tmp_path / "x.txt"))
+    assert ".json or .csv" in err

@@ -87,13 +87,17 @@ def test_edges_and_weights_match_a_brute_force_build(small_db) -> None:  # type:
     assert sorted(n.name for n in g.nodes) == kept
     brute_edges = {(names[i], names[j]) for i in scc for j in allowed.get(i, ()) if j in scc}
     ours = {(g.nodes[e.src].name, g.nodes[e.dst].name) for e in g.edges}
-    assert ours == brute_edges
+    # edges with no pop-free blend are dropped (then the SCC again): only those may be missing
+    assert ours <= brute_edges
+    if g.stats["edges_unsafe"] == 0:
+        assert ours == brute_edges
     for e in g.edges:
         a, b = g.nodes[e.src].name, g.nodes[e.dst].name
         assert e.distance == pytest.approx(dist[a, b], abs=1e-9)
         assert e.weight == pytest.approx(min(dist[a, b] / params.threshold, 1.0), abs=1e-9)
         assert 0.0 <= e.weight <= 1.0
-        assert round(params.min_blend * 30) <= e.blend_frames <= round(params.max_blend * 30)
+        assert round(params.min_blend * 30) <= e.blend_frames <= round(2 * params.max_blend * 30)
+        assert 0 <= e.pad_frames <= e.blend_frames
     assert g.stats["edges_initial"] == sum(len(v) for v in allowed.values())
 
 
@@ -177,7 +181,8 @@ def test_mixed_skeletons(shared_data: Path, small_db) -> None:  # type: ignore[n
     # the CMU skeleton has the avatar's joint names in another order: retargeted by name
     cmu = read_bvh(shared_data / "mocap" / "cmu_18_08_explain_hand_gestures_excerpt_30fps.bvh")
     cmu_db = make_database("cmu", cmu)
-    g = build_motion_graph([small_db, cmu_db], GraphParams(threshold=10.0))
+    # (the pop check would drop every transition between the two styles of motion)
+    g = build_motion_graph([small_db, cmu_db], GraphParams(threshold=10.0, pop_check=False))
     assert g.skeleton.names == small_db.motion.skeleton.names
     assert any(n.source == "cmu" for n in g.nodes)
     # a skeleton with other names cannot join
@@ -268,3 +273,113 @@ def test_retarget_by_name_matches_bone_directions(shared_data: Path) -> None:
         assert np.degrees(np.arccos(np.clip(cos, -1, 1))).max() < 0.01, name
         checked += 1
     assert checked >= 15
+
+
+def test_blends_pass_the_pop_check_of_an_independent_numpy_render() -> None:
+    """Every kept edge's (blend, pad), rendered by the NumPy reference (slerp everywhere, FK of
+    the arm chains), keeps the hands under the recordings' 95th-percentile speed in each case
+    the Numba kernel checked; and the kernel is not vacuous: the optimal blend lengths alone
+    (no pad) pop on some edges."""
+    from cgvr.gesture.graph import _CASES, _MARGIN, _node_lead, blend_peak_speed, hand_joints
+
+    g = default_graph()
+    names = list(g.motions)
+    offs = np.cumsum([0] + [g.motions[k].num_frames for k in names])
+    off = dict(zip(names, offs[:-1].tolist(), strict=False))
+    rot = np.concatenate([g.motions[k].rotations for k in names])
+    root = np.concatenate([g.motions[k].translations[:, 0] for k in names])
+    rng = np.random.default_rng(0)
+    edges = [g.edges[i] for i in rng.choice(len(g.edges), 400, replace=False)]
+    lo = np.array([off[g.nodes[e.src].source] + g.nodes[e.src].start for e in edges])
+    hi = np.array([off[g.nodes[e.src].source] + g.nodes[e.src].end for e in edges])
+    blo = np.array([off[g.nodes[e.dst].source] + g.nodes[e.dst].start for e in edges])
+    bhi = np.array([off[g.nodes[e.dst].source] + g.nodes[e.dst].end for e in edges])
+    L = np.array([e.blend_frames for e in edges])
+    P = np.array([e.pad_frames for e in edges])
+    hands = hand_joints(g.skeleton, ("LeftHand", "RightHand"))
+    bound = g.stats["hand_speed_bound"] * _MARGIN
+    for omega, phase, static in zip(*_CASES, strict=True):
+        pk = blend_peak_speed(
+            rot, root, lo, hi, blo, bhi, L, P, float(omega), g.skeleton, hands, 30.0,
+            float(phase), bool(static),
+        )  # fmt: skip
+        assert pk.max() <= bound * (1 + 1e-4), (omega, phase, static, pk.max(), bound)
+    lead = np.array([_node_lead(g.nodes[e.dst]) for e in edges])
+    short = blend_peak_speed(
+        rot, root, lo, hi, blo, bhi, np.full(len(edges), 3), np.maximum(0, 3 - lead // 2),
+        1.0, g.skeleton, hands, 30.0,
+    )  # fmt: skip
+    assert (short > bound).any()
+
+
+def test_a_version_1_profile_is_migrated_to_pop_free_blends(tmp_path: Path, small_db) -> None:  # type: ignore[no-untyped-def]
+    """Version 1 wrote edges without pad frames and with unchecked blends: loading one gives
+    every edge the blend a fresh build gives it."""
+    import io
+    import json
+
+    g = build_motion_graph([small_db], GraphParams(threshold=0.2))
+    p = save_profile(g, tmp_path / "v1.gmg")
+    z = dict(np.load(p))
+    header = json.loads(bytes(z["header"]).decode())
+    header["version"] = 1
+    for e in header["edges"]:
+        e.pop("pad_frames")
+        e["blend_frames"] = 3
+    z["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    buf = io.BytesIO()
+    np.savez(buf, **z)
+    p.write_bytes(buf.getvalue())
+    h = load_profile(p)
+    assert h.stats["migrated_from"] == 1 and h.stats["edges_unsafe_kept"] >= 0
+    assert any(e.blend_frames > 3 for e in h.edges) and any(e.pad_frames > 0 for e in h.edges)
+    # the migrated blends pass the NumPy reference render (edges with none are fully padded)
+    from cgvr.gesture.graph import _MARGIN, blend_peak_speed, hand_joints
+
+    m = h.motions["aggressive"]
+    edges = [e for e in h.edges if h.rest_index not in (e.src, e.dst)]
+    ok = [e for e in edges if e.pad_frames < e.blend_frames or e.blend_frames <= 30]
+    lo = np.array([h.nodes[e.src].start for e in ok])
+    hi = np.array([h.nodes[e.src].end for e in ok])
+    blo = np.array([h.nodes[e.dst].start for e in ok])
+    bhi = np.array([h.nodes[e.dst].end for e in ok])
+    pk = blend_peak_speed(
+        m.rotations, m.translations[:, 0], lo, hi, blo, bhi,
+        np.array([e.blend_frames for e in ok]), np.array([e.pad_frames for e in ok]), 1.0,
+        h.skeleton, hand_joints(h.skeleton, ("LeftHand", "RightHand")), h.fps,
+    )  # fmt: skip
+    unsafe = h.stats["edges_unsafe_kept"]
+    assert int((pk > h.stats["hand_speed_bound"] * _MARGIN * (1 + 1e-4)).sum()) <= unsafe
+
+
+def test_the_default_graph_is_built_once_and_kept_in_the_user_cache(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from cgvr.gesture import generate
+    from cgvr.gesture import graph as graph_mod
+
+    small = [generate_database("neutral", 12.0, seed=3)]  # stands in for the 2 x 65 s library
+    monkeypatch.setattr(generate, "default_databases", lambda: small)
+    monkeypatch.setenv("CGVR_CACHE_DIR", str(tmp_path))
+    graph_mod._default_graph.cache_clear()
+    try:
+        first = graph_mod.default_graph()
+        files = list((tmp_path / "gesture").glob("default-*.gmg"))
+        assert len(files) == 1
+        graph_mod._default_graph.cache_clear()
+
+        def no_build(*a, **k):  # type: ignore[no-untyped-def]
+            raise AssertionError("rebuilt although the cache holds the graph")
+
+        monkeypatch.setattr(graph_mod, "build_motion_graph", no_build)
+        again = graph_mod.default_graph()
+        assert [n.name for n in again.nodes] == [n.name for n in first.nodes]
+        assert [(e.src, e.dst, e.blend_frames, e.pad_frames) for e in again.edges] == [
+            (e.src, e.dst, e.blend_frames, e.pad_frames) for e in first.edges
+        ]
+        files[0].write_bytes(b"damaged")  # a damaged cache entry is rebuilt, not an error
+        graph_mod._default_graph.cache_clear()
+        monkeypatch.setattr(graph_mod, "build_motion_graph", build_motion_graph)
+        assert len(graph_mod.default_graph().edges) == len(first.edges)
+    finally:
+        graph_mod._default_graph.cache_clear()

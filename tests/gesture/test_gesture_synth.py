@@ -81,43 +81,54 @@ def _hand_speed(motion) -> np.ndarray:  # type: ignore[no-untyped-def]
     return np.linalg.norm(np.diff(p, axis=0), axis=-1).max(axis=1) * motion.fps
 
 
-def test_no_pops_at_transitions(anim) -> None:  # type: ignore[no-untyped-def]
-    """In every blend window the hand speed stays within the 95th percentile of the source
-    clips — or, where the two clips being blended move faster than that themselves, within 25 %
-    of their own (warped) source speeds: the blend adds no jump of its own."""
-    g = default_graph()
-    src = {k: _hand_speed(m) for k, m in g.motions.items() if k != "rest"}
-    p95 = np.percentile(np.concatenate(list(src.values())), 95)
+def _transition_speeds(graph, anim) -> tuple[np.ndarray, float, int]:  # type: ignore[no-untyped-def]
+    """Hand speeds in every transition window of ``anim`` (each blend window, one frame either
+    side, and every blend into rest) and the 95th percentile of the hand speed inside the
+    source clips, both measured here from world positions."""
+    src = [_hand_speed(m) for k, m in graph.motions.items() if k != "rest"]
+    p95 = float(np.percentile(np.concatenate(src), 95))
+    fps = graph.fps
     v = _hand_speed(anim.motion)
-
-    def own(node, x: float, warp: float) -> float:  # type: ignore[no-untyped-def]
-        sp = src[node.source]
-        return warp * float(np.interp(x, np.arange(len(sp)), sp))
-
-    checked = within_p95 = 0
-    prev = None
+    frames: list[int] = []
     for p in anim.timeline:
-        node = g.nodes[p.node]
-        w0 = p.start_time - p.pad_frames / FPS  # the blend window opens here
-        f0 = int(np.ceil(w0 * FPS - 1e-6))
-        for f in range(max(f0 - 1, 0), min(f0 + p.blend_frames, len(v))):
-            t = f / FPS
-            bound = own(node, node.start + max(t - p.start_time, 0.0) * FPS * p.warp, p.warp)
-            if prev is not None and t < prev.end_time:
-                pn = g.nodes[prev.node]
-                bound += own(pn, pn.end - (prev.end_time - t) * FPS * prev.warp, prev.warp)
-            assert v[f] <= max(p95, 1.25 * bound), (p.gp, f, v[f], p95, bound)
-            within_p95 += v[f] <= p95
-            checked += 1
-        prev = p
+        f0 = int(np.ceil((p.start_time - p.pad_frames / fps) * fps - 1e-6))
+        frames += range(max(f0 - 1, 0), min(f0 + p.blend_frames, len(v)))
     for a, _ in anim.rests[1:]:  # into rest: the held pose blends to the rest pose
-        f = int(np.ceil(a * FPS))
-        w = v[max(f - 1, 0) : f + round(0.6 * FPS)]
-        assert w.max() <= p95
-        checked += len(w)
-        within_p95 += len(w)
-    assert checked > 100
-    assert within_p95 / checked >= 0.9
+        f = int(np.ceil(a * fps))
+        frames += range(max(f - 1, 0), min(f + round(0.6 * fps), len(v)))
+    return v[np.array(frames, dtype=int)], p95, len(frames)
+
+
+def test_no_pops_at_transitions(anim) -> None:  # type: ignore[no-untyped-def]
+    """The issue's criterion, strictly: the hand speed at every frame of every transition is no
+    higher than the 95th percentile of the hand speed inside the source clips."""
+    g = default_graph()
+    v, p95, n = _transition_speeds(g, anim)
+    assert n > 100
+    assert v.max() <= p95, (v.max(), p95, int((v > p95).sum()))
+    assert g.stats["edges_unsafe"] >= 0 and g.stats["hand_speed_bound"] == pytest.approx(p95)
+
+
+@pytest.mark.parametrize("seed", [4, 7])
+def test_no_pops_for_other_accent_patterns(seed: int) -> None:
+    g = default_graph()
+    a = synthesize_from_accents(g, _accents(seed, 30.0, 0.4, 1.6), 30.0, SynthesisParams(seed=seed))
+    v, p95, n = _transition_speeds(g, a)
+    assert n > 60 and v.max() <= p95
+
+
+def test_no_pops_on_the_real_cmu_clips(shared_data) -> None:  # type: ignore[no-untyped-def]
+    """The same criterion on a graph of the real CMU clips (automatic annotation)."""
+    from cgvr.gesture import load_database
+
+    mocap = shared_data / "mocap"
+    paths = [mocap / "cmu_18_08_explain_hand_gestures_excerpt_30fps.bvh", mocap / "141_16.bvh"]
+    g = build_motion_graph([load_database(p) for p in paths], GraphParams(threshold=0.3))
+    acc = _accents(11, 20.0, 0.6, 1.8)
+    a = synthesize_from_accents(g, acc, 20.0, SynthesisParams(seed=2))
+    assert len(a.timeline) >= 5
+    v, p95, n = _transition_speeds(g, a)
+    assert n > 30 and v.max() <= p95, (v.max(), p95)
 
 
 def _brute_force(
@@ -145,20 +156,28 @@ def _brute_force(
         pre, ap = st.start - n.start, st.apex - st.start
         lead = ap if n.only_stroke else pre + ap
         blend = e.blend_frames
-        pad = max(0, blend - lead // 2)  # the first pose held inside the window
-        seg0 = base - min(blend, max(prev_room, 1)) * dt if overlap else base
+        pad = max(e.pad_frames, blend - lead // 2)  # the first pose held inside the window
+        seg0 = base - (blend if blend <= prev_room else 0) * dt if overlap else base
         earliest = seg0 + pad * dt
-        t0 = min(max(target - lead * dt, earliest), earliest + hold_room)
-        if n.only_stroke:
-            num, den, (mn, mx) = ap * dt, target - t0, (0.9, 1.1)
+        mn, mx = (0.9, 1.1) if n.only_stroke else (0.8, 1.2)
+
+        def warp(t0: float, n=n, ap=ap, pre=pre) -> float:  # type: ignore[no-untyped-def]
+            num = ap * dt if n.only_stroke else pre * dt
+            den = target - t0 if n.only_stroke else target - t0 - ap * dt
+            if abs(den - num) < 1e-9:
+                return 1.0
+            if den <= 1e-9 or num <= 0:
+                return float("inf")
+            return num / den
+
+        natural = target - lead * dt
+        if not overlap:
+            t0 = min(max(natural, earliest), earliest + hold_room)
+        elif natural > earliest and not mn < warp(earliest) < mx:  # hold after the end
+            t0 = min(max(natural, base + pad * dt), base + pad * dt + hold_room)
         else:
-            num, den, (mn, mx) = pre * dt, target - t0 - ap * dt, (0.8, 1.2)
-        if abs(den - num) < 1e-9:
-            w = 1.0
-        elif den <= 1e-9 or num <= 0:
-            w = float("inf")
-        else:
-            w = num / den
+            t0 = earliest
+        w = warp(t0)
         c_time = (w - mn) / (mx - mn) if mn < w < mx else 10.0
         wf = w if np.isfinite(w) and w > 0 else 1.0
         if n.only_stroke:  # recomputed after warping: energy ~ speed^2 ~ w^2, log min-max
@@ -344,3 +363,24 @@ def test_bad_accents_and_duration() -> None:
         synthesize_gestures(g, object())
     out = synthesize_from_accents(g, [(9.0, 0.5)], 3.0)  # outside the audio: reported
     assert out.skipped[0]["reason"] == "outside the audio"
+
+
+def test_gesture_emphasis_raises_the_chosen_stroke_strength() -> None:
+    """−0.8 < 0 < +0.8 in mean chosen GP strength, and a rank correlation ≥ 0.9 between the
+    slider and that mean over the whole range (strict monotonicity is not what Eq. 1's greedy
+    walk gives, see SynthesisParams)."""
+    from scipy.stats import spearmanr
+
+    g = default_graph()
+    acc = _accents(1, 30.0)
+    levels = np.linspace(-1, 1, 9)
+    mean = []
+    for e in levels:
+        a = synthesize_from_accents(g, acc, 30.0, SynthesisParams(gesture_emphasis=float(e)))
+        mean.append(np.mean([p.gp_strength for p in a.timeline]))
+        for p in a.timeline:  # the paper's slider: accent strength + emphasis, clipped to [0, 1]
+            raw = next(s for t, s in acc if t == p.accent_time)
+            assert p.accent_strength == pytest.approx(min(max(raw + e, 0.0), 1.0))
+    at = dict(zip(np.round(levels, 2).tolist(), mean, strict=True))
+    assert at[-0.75] < at[0.0] < at[0.75]
+    assert spearmanr(levels, mean).statistic >= 0.9

@@ -13,36 +13,85 @@ Joins :mod:`cgvr.speech` (pitch accents, phones), :mod:`cgvr.gesture` (gesture m
   :func:`read_bodyspeech_profile`).
 """
 
-from cgvr.bodyspeech.export import (
-    CLIP,
-    render_timeline_png,
-    write_audio_beside,
-    write_bodyspeech_bvh,
-    write_bodyspeech_glb,
-    write_face_csv,
-    write_timeline,
-    write_timeline_png,
-)
-from cgvr.bodyspeech.pipeline import (
-    BodySpeechParams,
-    BodySpeechResult,
-    check_transcript,
-    combine,
-    generate,
-    retarget,
-    sample_motion,
-)
-from cgvr.bodyspeech.profile import (
-    PROFILE_VERSION,
-    SUFFIX,
-    BodySpeechProfile,
-    default_bodyspeech_profile,
-    make_profile,
-    parse_bodyspeech_profile,
-    profile_bytes,
-    read_bodyspeech_profile,
-    save_bodyspeech_profile,
-)
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the names, for type checkers; at run time they load on first use
+    from cgvr.bodyspeech.export import (
+        CLIP,
+        render_timeline_png,
+        write_audio_beside,
+        write_bodyspeech_bvh,
+        write_bodyspeech_glb,
+        write_face_csv,
+        write_timeline,
+        write_timeline_png,
+    )
+    from cgvr.bodyspeech.pipeline import (
+        BodySpeechParams,
+        BodySpeechResult,
+        check_transcript,
+        combine,
+        generate,
+        retarget,
+        sample_motion,
+    )
+    from cgvr.bodyspeech.profile import (
+        PROFILE_VERSION,
+        SUFFIX,
+        BodySpeechProfile,
+        default_bodyspeech_profile,
+        make_profile,
+        parse_bodyspeech_profile,
+        profile_bytes,
+        read_bodyspeech_profile,
+        save_bodyspeech_profile,
+    )
+
+# Lazy (PEP 562): `import cgvr.bodyspeech` costs nothing until a name is used, so the
+# CLI loads only what the command runs.
+_WHERE = {
+    "BodySpeechParams": "cgvr.bodyspeech.pipeline",
+    "BodySpeechProfile": "cgvr.bodyspeech.profile",
+    "BodySpeechResult": "cgvr.bodyspeech.pipeline",
+    "CLIP": "cgvr.bodyspeech.export",
+    "PROFILE_VERSION": "cgvr.bodyspeech.profile",
+    "SUFFIX": "cgvr.bodyspeech.profile",
+    "check_transcript": "cgvr.bodyspeech.pipeline",
+    "combine": "cgvr.bodyspeech.pipeline",
+    "default_bodyspeech_profile": "cgvr.bodyspeech.profile",
+    "generate": "cgvr.bodyspeech.pipeline",
+    "make_profile": "cgvr.bodyspeech.profile",
+    "parse_bodyspeech_profile": "cgvr.bodyspeech.profile",
+    "profile_bytes": "cgvr.bodyspeech.profile",
+    "read_bodyspeech_profile": "cgvr.bodyspeech.profile",
+    "render_timeline_png": "cgvr.bodyspeech.export",
+    "retarget": "cgvr.bodyspeech.pipeline",
+    "sample_motion": "cgvr.bodyspeech.pipeline",
+    "save_bodyspeech_profile": "cgvr.bodyspeech.profile",
+    "write_audio_beside": "cgvr.bodyspeech.export",
+    "write_bodyspeech_bvh": "cgvr.bodyspeech.export",
+    "write_bodyspeech_glb": "cgvr.bodyspeech.export",
+    "write_face_csv": "cgvr.bodyspeech.export",
+    "write_timeline": "cgvr.bodyspeech.export",
+    "write_timeline_png": "cgvr.bodyspeech.export",
+}
+
+
+def __getattr__(name: str) -> Any:
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(mod), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __all__ = [
     "CLIP",

@@ -9,35 +9,87 @@ gesture synthesis.
   :func:`synthesize_from_accents` → :class:`GestureAnimation` (motion + timeline).
 """
 
-from cgvr.gesture.annotate import (
-    AnnotateParams,
-    annotate_motion,
-    load_database,
-    make_database,
-    read_annotation,
-    write_annotation,
-)
-from cgvr.gesture.generate import default_databases, generate_database
-from cgvr.gesture.graph import (
-    GraphEdge,
-    GraphParams,
-    MotionGraph,
-    build_motion_graph,
-    default_graph,
-    default_joint_weights,
-    graph_report,
-    load_profile,
-    plot_graph,
-    save_profile,
-)
-from cgvr.gesture.synth import (
-    GestureAnimation,
-    PlacedGesture,
-    SynthesisParams,
-    synthesize_from_accents,
-    synthesize_gestures,
-)
-from cgvr.gesture.types import PHASES, GesturalPhrase, GestureDatabase, Phase
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the names, for type checkers; at run time they load on first use
+    from cgvr.gesture.annotate import (
+        AnnotateParams,
+        annotate_motion,
+        load_database,
+        make_database,
+        read_annotation,
+        write_annotation,
+    )
+    from cgvr.gesture.generate import default_databases, generate_database
+    from cgvr.gesture.graph import (
+        GraphEdge,
+        GraphParams,
+        MotionGraph,
+        build_motion_graph,
+        default_graph,
+        default_joint_weights,
+        graph_report,
+        load_profile,
+        plot_graph,
+        save_profile,
+    )
+    from cgvr.gesture.synth import (
+        GestureAnimation,
+        PlacedGesture,
+        SynthesisParams,
+        synthesize_from_accents,
+        synthesize_gestures,
+    )
+    from cgvr.gesture.types import PHASES, GesturalPhrase, GestureDatabase, Phase
+
+# Lazy (PEP 562): `import cgvr.gesture` costs nothing until a name is used, so the CLI
+# loads only what the command runs.
+_WHERE = {
+    "AnnotateParams": "cgvr.gesture.annotate",
+    "GesturalPhrase": "cgvr.gesture.types",
+    "GestureAnimation": "cgvr.gesture.synth",
+    "GestureDatabase": "cgvr.gesture.types",
+    "GraphEdge": "cgvr.gesture.graph",
+    "GraphParams": "cgvr.gesture.graph",
+    "MotionGraph": "cgvr.gesture.graph",
+    "PHASES": "cgvr.gesture.types",
+    "Phase": "cgvr.gesture.types",
+    "PlacedGesture": "cgvr.gesture.synth",
+    "SynthesisParams": "cgvr.gesture.synth",
+    "annotate_motion": "cgvr.gesture.annotate",
+    "build_motion_graph": "cgvr.gesture.graph",
+    "default_databases": "cgvr.gesture.generate",
+    "default_graph": "cgvr.gesture.graph",
+    "default_joint_weights": "cgvr.gesture.graph",
+    "generate_database": "cgvr.gesture.generate",
+    "graph_report": "cgvr.gesture.graph",
+    "load_database": "cgvr.gesture.annotate",
+    "load_profile": "cgvr.gesture.graph",
+    "make_database": "cgvr.gesture.annotate",
+    "plot_graph": "cgvr.gesture.graph",
+    "read_annotation": "cgvr.gesture.annotate",
+    "save_profile": "cgvr.gesture.graph",
+    "synthesize_from_accents": "cgvr.gesture.synth",
+    "synthesize_gestures": "cgvr.gesture.synth",
+    "write_annotation": "cgvr.gesture.annotate",
+}
+
+
+def __getattr__(name: str) -> Any:
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(mod), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __all__ = [
     "PHASES",

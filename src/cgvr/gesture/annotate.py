@@ -22,7 +22,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from cgvr.core.errors import FileFormatError, InputError
 from cgvr.core.exchange.bvh import read_bvh
@@ -34,6 +33,9 @@ from cgvr.gesture.types import PHASES, GesturalPhrase, GestureDatabase, Phase
 ANNOTATION_FORMAT = "cgvr-gestures"
 ANNOTATION_VERSION = 1
 ANNOTATION_SUFFIX = ".gestures.json"
+CSV_SUFFIX = ".gestures.csv"
+#: The columns of the CSV annotation, one row per phase (see :func:`annotation_csv`).
+CSV_COLUMNS = ("gesture_id", "phase", "start", "end", "apex")
 
 
 @dataclass(frozen=True)
@@ -244,6 +246,8 @@ def hand_kinematics(
     hands = hand_joints(motion.skeleton, params.hands)
     rel = _hand_positions(motion, hands)
     if params.smooth > 0 and rel.shape[0] > 3:
+        from scipy.ndimage import gaussian_filter1d  # only when annotating (import ~0.3 s)
+
         rel = gaussian_filter1d(rel, params.smooth, axis=0, mode="nearest")
     if rel.shape[0] >= 2:
         speed = np.linalg.norm(np.gradient(rel, axis=0), axis=-1) * motion.fps
@@ -434,9 +438,123 @@ def annotate_motion(
 
 
 def annotation_path_for(bvh_path: str | os.PathLike[str]) -> Path:
-    """``DB.bvh`` → ``DB.gestures.json`` (the annotation file looked for beside a BVH)."""
+    """``DB.bvh`` → ``DB.gestures.json`` (the annotation file written beside a BVH)."""
     p = Path(bvh_path)
     return p.with_name(p.stem + ANNOTATION_SUFFIX)
+
+
+def find_annotation(bvh_path: str | os.PathLike[str]) -> Path | None:
+    """The annotation beside ``DB.bvh``: ``DB.gestures.json``, else ``DB.gestures.csv``."""
+    p = Path(bvh_path)
+    for suffix in (ANNOTATION_SUFFIX, CSV_SUFFIX):
+        q = p.with_name(p.stem + suffix)
+        if q.is_file():
+            return q
+    return None
+
+
+def annotation_csv(doc: dict) -> str:
+    """The CSV form of an annotation document: comment lines ``# format: cgvr-gestures``,
+    ``# version: 1``, ``# frames: N``, ``# fps: F``, ``# rest_frame: R``, ``# bvh: NAME``, then
+    a header row ``gesture_id,phase,start,end,apex`` and one row per phase, in order: the
+    gestural phrase's id (its name; rows with the same id form one phrase), the phase kind
+    (``preparation``, ``stroke``, ``hold``, ``retraction``), its first frame and its end frame
+    (0-based, exclusive), and for strokes the apex frame (empty for other phases)."""
+    lines = [f"# format: {ANNOTATION_FORMAT}", f"# version: {ANNOTATION_VERSION}"]
+    for key in ("frames", "fps", "rest_frame", "bvh"):
+        if doc.get(key) is not None:
+            lines.append(f"# {key}: {doc[key]}")
+    lines.append(",".join(CSV_COLUMNS))
+    for gp in doc["phrases"]:
+        name = str(gp["name"]).replace(",", "_").replace("\n", " ")
+        for ph in gp["phases"]:
+            apex = "" if ph.get("apex") is None else str(ph["apex"])
+            lines.append(f"{name},{ph['kind']},{ph['start']},{ph['end']},{apex}")
+    return "\n".join(lines) + "\n"
+
+
+def parse_annotation_csv(text: str, where: object = "annotation") -> dict:
+    """The annotation document of a CSV written by :func:`annotation_csv` (or by hand, or a
+    spreadsheet: the comment lines are optional; columns may come in any order, extra columns
+    are ignored). Every problem is one FileFormatError naming the row."""
+    import csv
+
+    def bad(msg: str) -> FileFormatError:
+        return FileFormatError(msg, path=where)
+
+    header: dict = {"format": ANNOTATION_FORMAT, "version": ANNOTATION_VERSION}
+    rows: list[tuple[int, str]] = []
+    for no, line in enumerate(text.splitlines(), 1):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            key, sep, value = stripped[1:].partition(":")
+            key, value = key.strip().lower(), value.strip()
+            if sep and key in ("frames", "rest_frame"):
+                try:
+                    header[key] = int(value)
+                except ValueError:
+                    raise bad(f"line {no}: {key} must be a whole number, got {value!r}") from None
+            elif sep and key == "fps":
+                try:
+                    header[key] = float(value)
+                except ValueError:
+                    raise bad(f"line {no}: fps must be a number, got {value!r}") from None
+            elif sep and key == "version":
+                header[key] = int(value) if value.isdigit() else value
+            elif sep and key in ("format", "bvh"):
+                header[key] = value
+            continue
+        rows.append((no, line))
+    if not rows:
+        raise bad(f"no header row: the CSV needs the columns {', '.join(CSV_COLUMNS)}")
+    reader = csv.reader([r[1] for r in rows])
+    try:
+        table = list(reader)
+    except csv.Error as exc:
+        raise bad(f"not readable as CSV: {exc}") from None
+    cols = [c.strip().lower() for c in table[0]]
+    missing = [c for c in CSV_COLUMNS if c not in cols and c != "apex"]
+    if missing:
+        raise bad(
+            f"missing column(s) {', '.join(missing)} (line {rows[0][0]} has {', '.join(cols)}); "
+            f"the header row must name {', '.join(CSV_COLUMNS)}"
+        )
+    at = {c: cols.index(c) for c in CSV_COLUMNS if c in cols}
+    phrases: dict[str, dict] = {}
+    for (no, _), cells in zip(rows[1:], table[1:], strict=True):
+        if len(cells) < len(cols):
+            cells = cells + [""] * (len(cols) - len(cells))
+        gid, kind = cells[at["gesture_id"]].strip(), cells[at["phase"]].strip().lower()
+        if not gid:
+            raise bad(f"line {no}: empty gesture_id")
+        if kind not in PHASES:
+            raise bad(f"line {no}: phase {kind!r} is not one of {', '.join(PHASES)}")
+        nums = {}
+        for c in ("start", "end", "apex"):
+            raw = cells[at[c]].strip() if c in at else ""
+            if c == "apex" and raw == "":
+                nums[c] = None
+                continue
+            try:
+                val = float(raw)
+            except ValueError:
+                raise bad(f"line {no}: {c} must be a frame number, got {raw!r}") from None
+            if not np.isfinite(val) or val != int(val):
+                raise bad(f"line {no}: {c} must be a whole frame number, got {raw!r}")
+            nums[c] = int(val)
+        if nums["apex"] is not None and kind != "stroke":
+            raise bad(f"line {no}: only strokes have an apex ({kind} has {nums['apex']})")
+        gp = phrases.setdefault(gid, {"name": gid, "phases": []})
+        ph = {"kind": kind, "start": nums["start"], "end": nums["end"]}
+        if nums["apex"] is not None:
+            ph["apex"] = nums["apex"]
+        gp["phases"].append(ph)
+    for gp in phrases.values():
+        gp["start"] = min(ph["start"] for ph in gp["phases"])
+        gp["end"] = max(ph["end"] for ph in gp["phases"])
+    return {**header, "phrases": list(phrases.values())}
 
 
 def annotation_dict(
@@ -475,7 +593,8 @@ def write_annotation(
     bvh: str | None = None,
     rest_frame: int | None = None,
 ) -> Path:
-    """Write the annotation file (JSON, atomically).
+    """Write the annotation file atomically: CSV when ``path`` ends in ``.csv`` (see
+    :func:`annotation_csv`), else JSON.
 
     ``{"format": "cgvr-gestures", "version": 1, "bvh", "frames", "fps", "rest_frame",
     "phrases": [{"name", "start", "end", "phases": [{"kind", "start", "end", "apex"?}]}]}`` —
@@ -484,7 +603,10 @@ def write_annotation(
     """
     doc = annotation_dict(phrases, frames, fps, bvh, rest_frame)
     path = Path(path)
-    write_text_atomic(path, json.dumps(doc, indent=1) + "\n")
+    if path.suffix.lower() == ".csv":
+        write_text_atomic(path, annotation_csv(doc))
+    else:
+        write_text_atomic(path, json.dumps(doc, indent=1) + "\n")
     return path
 
 
@@ -498,10 +620,14 @@ def read_annotation(
     """
     p = Path(path)
     text = read_text_limited(p, 20 * 1024 * 1024)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise FileFormatError(f"not JSON ({exc.msg} at line {exc.lineno})", path=p) from None
+    suffix = p.suffix.lower()
+    if suffix == ".csv" or (suffix != ".json" and not text.lstrip().startswith(("{", "["))):
+        doc = parse_annotation_csv(text, where=p)
+    else:
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise FileFormatError(f"not JSON ({exc.msg} at line {exc.lineno})", path=p) from None
     return parse_annotation(doc, frames, source, where=p)
 
 
@@ -638,14 +764,14 @@ def load_database(
     name: str | None = None,
 ) -> GestureDatabase:
     """A BVH gesture database with its phases: from ``annotation_path``, or ``DB.gestures.json``
-    beside the BVH, or else from :func:`annotate_motion`."""
+    or ``DB.gestures.csv`` beside the BVH, or else from :func:`annotate_motion`."""
     bvh_path = Path(bvh_path)
     motion = read_bvh(bvh_path)
     name = name or bvh_path.stem
-    ann = Path(annotation_path) if annotation_path is not None else annotation_path_for(bvh_path)
-    if annotation_path is not None and not ann.is_file():
+    ann = Path(annotation_path) if annotation_path is not None else find_annotation(bvh_path)
+    if ann is not None and annotation_path is not None and not ann.is_file():
         raise InputError(f"annotation file {ann} does not exist")
-    if ann.is_file():
+    if ann is not None:
         phrases, header = read_annotation(ann, motion.num_frames, source=name)
         rf = header.get("rest_frame")
         db = make_database(
@@ -666,16 +792,21 @@ def load_database(
 
 __all__ = [
     "ANNOTATION_SUFFIX",
+    "CSV_COLUMNS",
+    "CSV_SUFFIX",
     "AnnotateParams",
     "Kinematics",
     "annotate_motion",
+    "annotation_csv",
     "annotation_dict",
     "annotation_path_for",
+    "find_annotation",
     "hand_kinematics",
     "load_database",
     "make_database",
     "normalize_energy",
     "parse_annotation",
+    "parse_annotation_csv",
     "read_annotation",
     "segment_masses",
     "set_strengths",

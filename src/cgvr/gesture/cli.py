@@ -12,7 +12,8 @@ from cgvr.core.io import read_text_limited, write_text_atomic
 from cgvr.core.progress import progress_bar
 
 _ANN_HELP = (
-    "annotation thresholds (automatic annotation, when no DB.gestures.json is beside the BVH)"
+    "annotation thresholds (automatic annotation, when no DB.gestures.json or DB.gestures.csv is "
+    "beside the BVH)"
 )
 
 
@@ -41,15 +42,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Automatic annotation of a BVH: hand speed minima and still stretches are "
         "phase boundaries, a phrase runs from leaving rest to returning, its stroke is the "
         "highest-effort movement, the hold the still stretch after it, the apex the stroke's "
-        "point of maximum extension. Correct the JSON by hand if needed: `graph` and `synth` "
-        "use it (it is found beside the BVH as DB.gestures.json).\n\n"
+        "point of maximum extension. Correct the file by hand (or in a spreadsheet: -o X.csv) "
+        "if needed: `graph` and `synth` use it (found beside the BVH as DB.gestures.json or "
+        "DB.gestures.csv).\n\n"
+        "CSV: comment lines '# frames: N', '# fps: F', '# rest_frame: R', then the columns "
+        "gesture_id,phase,start,end,apex — one row per phase; rows sharing a gesture_id form "
+        "one gestural phrase; phase is preparation/stroke/hold/retraction; start/end are 0-based "
+        "frames (end exclusive); apex (strokes only) the frame of maximum extension.\n\n"
         "examples:\n"
         "  cgvr gesture annotate talk.bvh                 # writes talk.gestures.json\n"
+        "  cgvr gesture annotate talk.bvh -o talk.gestures.csv   # the same as CSV\n"
         "  cgvr gesture annotate talk.bvh -o fixed.json --plot talk.png --json\n"
         "  cgvr gesture annotate talk.bvh --stroke-speed 0.5 --still-speed 0.1",
     )
     p.add_argument("bvh", type=Path, help="a BVH motion-capture file")
-    p.add_argument("-o", "--output", type=Path, help="annotation file (default DB.gestures.json)")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        help="annotation file, .json or .csv (default DB.gestures.json)",
+    )
     p.add_argument("--plot", type=Path, help="PNG of the hands' speed and the phases")
     p.add_argument("--force", action="store_true", help="overwrite an existing annotation file")
     p.add_argument(
@@ -169,8 +181,10 @@ def _annotate(args: argparse.Namespace) -> None:
     _check_png(args.plot)
     params = _ann_params(args)
     out = args.output or annotation_path_for(args.bvh)
-    if out.suffix.lower() != ".json":
-        raise InputError(f"{out}: the annotation file is JSON; give a name ending in .json")
+    if out.suffix.lower() not in (".json", ".csv"):
+        raise InputError(
+            f"{out}: the annotation file is JSON or CSV; give a name ending in .json or .csv"
+        )
     if args.output is None and out.exists() and not args.force:
         raise InputError(
             f"{out} exists (it may hold hand corrections); pass --force to overwrite it or "

@@ -7,8 +7,11 @@ joint-angle distance of Lee et al. (2002), ``D = Σ_k w_k ‖log(q_a,k⁻¹ q_b,
 weights (upper body 1, legs and root 0 by default, as the paper's tool). Edge weights are the
 distances scaled to [0, 1] with 1 = ``s0``; each edge carries its optimal blend length (after
 Wang & Bodenheimer 2008: the time the weighted joints need to cover their angular gap at
-their mean angular speed in the recordings, clamped). Only the
-largest strongly connected component is kept (Tarjan; scipy.sparse.csgraph) — no dead ends.
+their mean angular speed in the recordings, clamped). Each blend is then checked for pops
+(:func:`safe_transitions`: rendered as the synthesis renders it, the hands may not move faster
+than the recordings' 95th-percentile hand speed) and lengthened, or blended into the next GP's
+held first pose, until it passes; edges with no pop-free blend are dropped. Only the largest
+strongly connected component is kept (Tarjan; scipy.sparse.csgraph) — no dead ends.
 """
 
 from __future__ import annotations
@@ -22,13 +25,17 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 from cgvr.core.errors import FileFormatError, InputError
 from cgvr.core.io import ZIP_ERRORS, read_bytes_limited, write_bytes_atomic
 from cgvr.core.progress import ProgressFn, report
-from cgvr.core.skeleton import Motion, Skeleton, forward_kinematics, resample
+from cgvr.core.skeleton import (
+    Motion,
+    Skeleton,
+    forward_kinematics,
+    resample,
+    world_positions,
+)
 from cgvr.core.transforms import (
     FloatArray,
     matrix_to_quat,
@@ -37,12 +44,16 @@ from cgvr.core.transforms import (
     quat_identity,
     quat_multiply,
     quat_normalize,
+    quat_slerp,
+    quat_to_matrix,
 )
-from cgvr.gesture.annotate import set_strengths
+from cgvr.gesture.annotate import AnnotateParams, hand_joints, set_strengths
 from cgvr.gesture.types import GesturalPhrase, GestureDatabase, Phase
 
 PROFILE_FORMAT = "cgvr-gmg"
-PROFILE_VERSION = 1
+#: 2: edges carry ``pad_frames`` and pop-free blend lengths (version 1 files are migrated on
+#: load: their blends are recomputed by :func:`safe_transitions`).
+PROFILE_VERSION = 2
 REST = "rest"
 
 _LEG_WORDS = ("leg", "foot", "toe", "hip", "thigh", "knee", "ankle", "shin", "calf")
@@ -71,7 +82,10 @@ class GraphParams:
       paper's posture-only similarity);
     * ``min_blend``/``max_blend`` — bounds of the optimal blend length (s);
     * ``reuse_strokes`` — add every stroke as its own "only stroke" GP (§3.2.1);
-    * ``rest_seconds`` — length of the rest node's clip.
+    * ``rest_seconds`` — length of the rest node's clip;
+    * ``pop_check`` — give every edge the shortest blend that keeps the hands under the
+      recordings' 95th-percentile speed and drop edges that have none
+      (:func:`safe_transitions`); False keeps the optimal blend lengths as they are.
     """
 
     threshold: float = 0.08
@@ -81,6 +95,7 @@ class GraphParams:
     max_blend: float = 0.5
     reuse_strokes: bool = True
     rest_seconds: float = 1.0
+    pop_check: bool = True
 
     def __post_init__(self) -> None:
         t = float(self.threshold)
@@ -133,6 +148,7 @@ class GraphEdge:
     distance: float
     weight: float  # distance / s0, clipped to [0, 1]
     blend_frames: int
+    pad_frames: int = 0  # frames of the window in which the next GP's first pose is held
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -420,6 +436,25 @@ def build_motion_graph(
     blend_s = (gap[:, wmask] @ weights[wmask]) / float(mean_speed[wmask] @ weights[wmask])
     blend_s = np.clip(blend_s, params.min_blend, params.max_blend)
     blend = np.maximum(1, np.round(blend_s * fps)).astype(int)
+    report(progress, 0.75, "safe transitions")
+    v_max = hand_speed_bound(motions, ref) if params.pop_check else float("inf")
+    blend, pad, safe = safe_transitions(nodes, motions, ref, src, dst, blend, v_max, params)
+    unsafe = int((~safe).sum())
+    if unsafe:  # edges with no pop-free blend in the frames they have: gone, then SCC again
+        ok = np.zeros_like(allowed)
+        ok[src[safe], dst[safe]] = True
+        keep = _largest_scc(ok, rest_index)
+        if keep is None or int(keep.sum()) - 1 < 1:
+            raise InputError(
+                f"no transition of this graph can be blended without a pop (hand speed above "
+                f"{v_max:.3g} m/s, the 95th percentile of the recordings); try a lower "
+                "--threshold or more similar databases"
+            )
+        sel = safe & keep[src] & keep[dst]
+        src, dst, blend, pad = src[sel], dst[sel], blend[sel], pad[sel]
+        idx = np.flatnonzero(keep)
+        remap = -np.ones(n_nodes, dtype=np.int64)
+        remap[idx] = np.arange(idx.size)
     edges = [
         GraphEdge(
             int(remap[a]),
@@ -428,8 +463,11 @@ def build_motion_graph(
             float(dist[a, b]),
             float(min(dist[a, b] / s0, 1.0)),
             int(L),
+            int(P),
         )
-        for a, b, L in zip(src.tolist(), dst.tolist(), blend.tolist(), strict=False)
+        for a, b, L, P in zip(
+            src.tolist(), dst.tolist(), blend.tolist(), pad.tolist(), strict=False
+        )
     ]
     kept_nodes = [nodes[i] for i in idx]
     stats = {
@@ -437,6 +475,8 @@ def build_motion_graph(
         "gps_initial": gps_initial,
         "edges_initial": edges_initial,
         "original_edges_initial": int(orig.sum()),
+        "edges_unsafe": unsafe,
+        "hand_speed_bound": round(v_max, 6),
     }
     report(progress, 1.0, "done")
     return MotionGraph(
@@ -464,6 +504,179 @@ def _scale_phase(p: Phase, ratio: float, frames: int) -> Phase | None:
     return Phase(p.kind, s, e, apex)
 
 
+#: The fastest a clip plays in synthesis (the paper's largest warp, §3.3.2): transitions are
+#: checked at this speed as well as at the recorded one.
+WARP_MARGIN = 1.2
+#: The cases each blend is rendered in (speed, sub-frame phase, previous clip held): the
+#: fastest, recorded and slowest speed, the next clip starting on or just before an output
+#: frame, the previous clip playing through the window or held at its last pose.
+#: Blends are checked against this fraction of the bound: the synthesis warps the two clips
+#: independently (0.8–1.2) and starts them at any sub-frame time, which the cases above sample.
+_MARGIN = 0.92
+_CASES = (
+    np.array([WARP_MARGIN, 1.0, 0.8, WARP_MARGIN, WARP_MARGIN, WARP_MARGIN]),
+    np.array([0.999, 0.0, 0.0, 0.0, 0.999, 0.0]),
+    np.array([False, False, False, False, True, True]),
+)
+
+
+def hand_speed_bound(motions: dict[str, Motion], skeleton: Skeleton, q: float = 95.0) -> float:
+    """The ``q``-th percentile of the hands' world speed (m/s, the faster hand per frame) inside
+    the recordings (the rest clip excluded): the speed no transition may exceed (no pops)."""
+    hands = hand_joints(skeleton, AnnotateParams().hands)
+    speeds = []
+    for k, m in motions.items():
+        if k == REST or m.num_frames < 2:
+            continue
+        p = world_positions(m)[:, hands]
+        speeds.append(np.linalg.norm(np.diff(p, axis=0), axis=-1).max(axis=1) * m.fps)
+    if not speeds:
+        return float("inf")
+    return float(np.percentile(np.concatenate(speeds), q))
+
+
+def _node_lead(node: GesturalPhrase) -> int:
+    """Frames from a GP's start to its stroke apex (only strokes: from the stroke start)."""
+    s = node.stroke
+    if s is None:
+        return 0
+    ap = (s.apex if s.apex is not None else s.end - 1) - s.start
+    return ap if node.only_stroke else s.start - node.start + ap
+
+
+def _chain(skeleton: Skeleton, joints: list[int]) -> list[int]:
+    """``joints`` and all their ancestors, parents before children."""
+    keep: set[int] = set()
+    for j in joints:
+        while j >= 0 and j not in keep:
+            keep.add(j)
+            j = int(skeleton.parents[j])
+    return sorted(keep, key=lambda j: (int(skeleton.depths()[j]), j))
+
+
+def blend_peak_speed(
+    rot: FloatArray,
+    root: FloatArray,
+    a_lo: np.ndarray,
+    a_hi: np.ndarray,
+    b_lo: np.ndarray,
+    b_hi: np.ndarray,
+    length: np.ndarray,
+    pad: np.ndarray,
+    omega: float,
+    skeleton: Skeleton,
+    hands: list[int],
+    fps: float,
+    phase: float = 0.0,
+    a_static: bool = False,
+) -> FloatArray:
+    """Peak hand speed (m/s) through the start–end blends of ``n`` transitions, rendered as
+    :mod:`cgvr.gesture.synth` renders them: window frame ``u`` (of L = ``length``) shows
+    slerp(prev at ``a_hi - (L - u)·ω``, next at ``b_lo + max(u - pad, 0)·ω``, smoothstep
+    ``α((u+1)/(L+1))``), one frame before and after the window included; the next clip's root
+    continues from the previous one's. ``rot`` ``(F, J, 4)``/``root`` ``(F, 3)`` are all
+    recordings concatenated; ``a_*``/``b_*`` the clips' frame ranges in them. ``phase`` shifts
+    the next clip's start by a fraction of a frame, ``a_static`` holds the previous clip at its
+    last pose. Only the joints between the root and the hands are evaluated (forward kinematics
+    of that chain). The NumPy reference of the Numba kernel :func:`safe_transitions` uses."""
+    chain = _chain(skeleton, hands)
+    rot = rot[:, chain]
+    L = length.astype(np.float64)[:, None]
+    u = np.arange(-1, int(length.max()) + 1, dtype=np.float64)[None]
+    xa = np.clip(a_hi[:, None] - (L - u) * omega, a_lo[:, None], a_hi[:, None] - 1)
+    if a_static:
+        xa = np.broadcast_to(a_hi[:, None] - 1.0, xa.shape)
+    xb = np.clip(
+        b_lo[:, None] + np.maximum(u - pad[:, None] + phase, 0) * omega,
+        b_lo[:, None],
+        b_hi[:, None] - 1,
+    )
+    uu = np.clip((u + 1) / (L + 1), 0.0, 1.0)
+    alpha = uu * uu * (3 - 2 * uu)
+
+    def at(x: np.ndarray) -> tuple[FloatArray, FloatArray]:
+        i0 = np.floor(x).astype(np.int64)
+        i1 = np.minimum(i0 + 1, np.ceil(x).astype(np.int64))
+        f = (x - i0)[..., None]
+        return quat_slerp(rot[i0], rot[i1], f), (1 - f) * root[i0] + f * root[i1]
+
+    qa, ra = at(xa)
+    qb, rb = at(xb)
+    rb[..., [0, 2]] += ra[:, 1:2, [0, 2]] - rb[:, 1:2, [0, 2]]  # from window frame u = 0 on
+    q = quat_slerp(qa, qb, alpha[..., None])
+    r = (1 - alpha[..., None]) * ra + alpha[..., None] * rb
+    # forward kinematics of the chain: world = parent world @ T(offset) @ R(q)
+    mats = quat_to_matrix(q)  # (n, U, C, 3, 3)
+    where = {j: c for c, j in enumerate(chain)}
+    wr = np.empty_like(mats)
+    wt = np.empty((*q.shape[:-1], 3))
+    for c, j in enumerate(chain):
+        par = int(skeleton.parents[j])
+        if par < 0:
+            wr[:, :, c] = mats[:, :, c]
+            wt[:, :, c] = r
+            continue
+        pc = where[par]
+        wt[:, :, c] = wt[:, :, pc] + wr[:, :, pc] @ skeleton.offsets[j]
+        wr[:, :, c] = wr[:, :, pc] @ mats[:, :, c]
+    pos = wt[:, :, [where[h] for h in hands]]
+    speed = np.linalg.norm(np.diff(pos, axis=1), axis=-1).max(axis=2) * fps  # (n, U-1)
+    valid = np.arange(speed.shape[1])[None] <= length[:, None]
+    return np.where(valid, speed, 0.0).max(axis=1)
+
+
+def safe_transitions(
+    nodes: Sequence[GesturalPhrase],
+    motions: dict[str, Motion],
+    skeleton: Skeleton,
+    src: np.ndarray,
+    dst: np.ndarray,
+    blend: np.ndarray,
+    v_max: float,
+    params: GraphParams,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per edge, the shortest pop-free blend: ``(blend frames, pad frames, safe)``.
+
+    Start–end blending (Wang & Bodenheimer 2008) over the optimal length L moves the hands at
+    ``(1-α)·v_prev + α·v_next + α'·gap``; where the gap is large or the next clip's preparation
+    is itself fast this can exceed the recordings' 95th-percentile hand speed ``v_max`` (a pop).
+    So each edge is rendered (:func:`blend_peak_speed`, at the recorded speed and at the largest
+    warp) and, while it pops, first lengthened (L in steps of 0.1 s, the next clip moving in at
+    most half its lead to the apex, the rest of the window holding its first pose), then blended
+    into the next clip's held first pose (pad = L: the next clip starts when the blend ends),
+    up to twice ``max_blend``. Edges with no safe blend within that are reported unsafe (the
+    caller drops them)."""
+    fps = motions[next(iter(motions))].fps
+    names = list(motions)
+    offs = np.cumsum([0] + [motions[k].num_frames for k in names])
+    off = dict(zip(names, offs[:-1].tolist(), strict=False))
+    rot = np.concatenate([motions[k].rotations for k in names])
+    root = np.concatenate([motions[k].translations[:, 0] for k in names])
+    lo = np.array([off[x.source] + x.start for x in nodes], dtype=np.int64)
+    hi = np.array([off[x.source] + x.end for x in nodes], dtype=np.int64)
+    lead = np.array([_node_lead(x) for x in nodes], dtype=np.int64)
+    hands = hand_joints(skeleton, AnnotateParams().hands)
+    l_max = max(int(blend.max()) if blend.size else 1, round(2 * params.max_blend * fps))
+    step = max(1, round(0.1 * fps))
+    L = blend.astype(np.int64)
+    if not np.isfinite(v_max) or L.size == 0:
+        return L, np.maximum(0, L - lead[dst] // 2), np.ones(L.shape, dtype=bool)
+    from cgvr.gesture._kernels import safe_blends
+
+    chain = _chain(skeleton, hands)
+    where = {j: c for c, j in enumerate(chain)}
+    parents = np.array([where.get(int(skeleton.parents[j]), -1) for j in chain], dtype=np.int64)
+    return safe_blends(
+        np.ascontiguousarray(rot[:, chain]),
+        np.ascontiguousarray(root),
+        np.ascontiguousarray(skeleton.offsets[chain], dtype=np.float64),
+        parents,
+        np.array([where[h] for h in hands], dtype=np.int64),
+        lo[src], hi[src], lo[dst], hi[dst], L, lead[dst] // 2,
+        int(l_max), int(step), *_CASES, float(v_max) * _MARGIN, float(fps),
+    )  # fmt: skip
+
+
 def _frame_velocity(m: Motion, f: int) -> FloatArray:
     f0, f1 = max(0, f - 1), min(m.num_frames - 1, f + 1)
     if f1 == f0:
@@ -473,6 +686,9 @@ def _frame_velocity(m: Motion, f: int) -> FloatArray:
 
 def _largest_scc(allowed: np.ndarray, rest_index: int) -> np.ndarray | None:
     """Mask of the largest strongly connected component, which must hold the rest node."""
+    from scipy.sparse import csr_matrix  # only when building a graph
+    from scipy.sparse.csgraph import connected_components
+
     n, labels = connected_components(csr_matrix(allowed), directed=True, connection="strong")
     sizes = np.bincount(labels, minlength=n)
     best = int(np.argmax(sizes))
@@ -514,6 +730,7 @@ def graph_report(graph: MotionGraph) -> dict:
         "only_stroke_gps": sum(1 for x in graph.nodes if x.only_stroke),
         "original_edges": sum(1 for x in graph.edges if x.kind == "original"),
         "transition_edges": sum(1 for x in graph.edges if x.kind == "transition"),
+        "edges_unsafe": int(graph.stats.get("edges_unsafe", 0)),  # dropped: no pop-free blend
         "branching_factor": round(e / n, 3) if n else 0.0,
         "min_out_degree": int(out_deg.min()) if n else 0,
         "rest_out_degree": int(out_deg[graph.rest_index]),
@@ -663,7 +880,7 @@ def load_profile(path: str | os.PathLike[str]) -> MotionGraph:
         ) from None
     if header.get("format") != PROFILE_FORMAT:
         raise FileFormatError("not a gesture motion graph profile", path=p)
-    if header.get("version") != PROFILE_VERSION:
+    if header.get("version") not in (1, PROFILE_VERSION):
         raise FileFormatError(
             f"profile version {header.get('version')} is not supported (this cgvr reads "
             f"version {PROFILE_VERSION}); rebuild it with `cgvr gesture graph`",
@@ -716,7 +933,7 @@ def load_profile(path: str | os.PathLike[str]) -> MotionGraph:
         raise
     except (KeyError, TypeError, IndexError, AttributeError, *ZIP_ERRORS) as exc:
         raise FileFormatError(f"damaged profile: {exc}; rebuild it", path=p) from None
-    return MotionGraph(
+    graph = MotionGraph(
         sk,
         fps,
         nodes,
@@ -728,13 +945,86 @@ def load_profile(path: str | os.PathLike[str]) -> MotionGraph:
         tuple(header["energy_range"]),
         header.get("stats", {}),
     )
+    if header.get("version") == 1:
+        _migrate_v1(graph)
+    return graph
+
+
+def _migrate_v1(graph: MotionGraph) -> None:
+    """A version-1 profile's blends were not checked for pops: give each edge its pop-free
+    blend (:func:`safe_transitions`); edges with none keep their blend, fully padded (counted
+    in ``stats['edges_unsafe_kept']``: rebuild the profile to drop them)."""
+    if not graph.edges:
+        return
+    src = np.array([e.src for e in graph.edges], dtype=np.int64)
+    dst = np.array([e.dst for e in graph.edges], dtype=np.int64)
+    blend = np.array([e.blend_frames for e in graph.edges], dtype=np.int64)
+    v_max = hand_speed_bound(graph.motions, graph.skeleton)
+    L, P, safe = safe_transitions(
+        graph.nodes, graph.motions, graph.skeleton, src, dst, blend, v_max, graph.params
+    )
+    for e, ln, pd, ok in zip(graph.edges, L.tolist(), P.tolist(), safe.tolist(), strict=True):
+        e.blend_frames, e.pad_frames = (ln, pd) if ok else (e.blend_frames, e.blend_frames)
+    graph.stats = {
+        **graph.stats,
+        "migrated_from": 1,
+        "edges_unsafe_kept": int((~safe).sum()),
+        "hand_speed_bound": round(v_max, 6),
+    }
+
+
+def cache_dir() -> Path:
+    """Where cgvr.gesture keeps what it builds once: ``$CGVR_CACHE_DIR/gesture``, else
+    ``$XDG_CACHE_HOME/cgvr/gesture`` (``~/.cache/cgvr/gesture``); never inside the package."""
+    root = os.environ.get("CGVR_CACHE_DIR")
+    if root:
+        return Path(root) / "gesture"
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cgvr" / "gesture"
+
+
+def _default_key() -> str:
+    """Changes whenever anything the default graph is made of changes: the generator's, the
+    annotation's and the graph's code, the default parameters, the profile format, the
+    avatar's skeleton file."""
+    import hashlib
+
+    h = hashlib.sha256()
+    here = Path(__file__).parent
+    for mod in ("generate", "graph", "annotate", "types", "_kernels"):
+        h.update((here / f"{mod}.py").read_bytes())
+    h.update(json.dumps(GraphParams().to_dict(), sort_keys=True).encode())
+    h.update(str(PROFILE_VERSION).encode())
+    try:
+        from cgvr.face.avatar import avatar_path
+
+        h.update(avatar_path().read_bytes())
+    except (ImportError, OSError):
+        pass
+    return h.hexdigest()[:20]
 
 
 @lru_cache(maxsize=1)
 def _default_graph() -> MotionGraph:
+    """Built once per machine and kept as a profile in :func:`cache_dir` (keyed by
+    :func:`_default_key`); a missing, stale, damaged or unwritable cache just means building."""
+    path = cache_dir() / f"default-{_default_key()}.gmg"
+    if path.is_file():
+        try:
+            return load_profile(path)
+        except (InputError, OSError, ValueError):
+            pass
     from cgvr.gesture.generate import default_databases
 
-    return build_motion_graph(default_databases(), GraphParams())
+    graph = build_motion_graph(default_databases(), GraphParams())
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_profile(graph, path)
+        for old in path.parent.glob("default-*.gmg"):  # graphs of earlier versions
+            if old != path:
+                old.unlink(missing_ok=True)
+    except OSError:
+        pass
+    return graph
 
 
 def default_graph() -> MotionGraph:
@@ -748,6 +1038,7 @@ __all__ = [
     "GraphParams",
     "MotionGraph",
     "build_motion_graph",
+    "cache_dir",
     "conform_motion",
     "default_graph",
     "default_joint_weights",

@@ -12,7 +12,10 @@ Eq. 2 ``C_time = w' if min < w < max else p`` (``w'`` = ``w`` mapped from [min, 
 0.8–1.2 for gestural phrases, 0.9–1.1 for only strokes, p = 10); an only-stroke GP's strength is
 recomputed after warping (its kinetic energy scales with ``w²``). The cheapest is concatenated
 to the previous by linear blending over the edge's blend length with the start–end scheme
-(slerp of every joint's rotation). Accents too close for any GP skip the weaker of the two,
+(slerp of every joint's rotation) — over the previous clip's last L frames, or, when the warp
+cannot reach the accent and the previous pose must be held, from that held pose; the next GP's
+first pose held for the edge's pad frames (both as the graph checked them for pops). Accents
+too close for any GP skip the weaker of the two,
 long gaps go through rest, and the animation ends at rest; what was skipped is reported.
 """
 
@@ -37,7 +40,13 @@ CASES = ("only_stroke", "gestural_phrase")
 class SynthesisParams:
     """Parameters of the synthesis (defaults are the paper's).
 
-    * ``gesture_emphasis`` — added to every accent strength, in [-1, 1] (the paper's slider);
+    * ``gesture_emphasis`` — added to every accent strength, in [-1, 1] (the paper's slider,
+      §4: the result clipped to [0, 1]). Each accent's target strength is monotone in it, but
+      the chosen strokes are not, strictly: selection is greedy along the walk (Eq. 1 also
+      weighs the edge and the warp), so a stronger GP chosen for one accent changes the current
+      node, the timing and hence the candidates of every later accent (and which accents are
+      skipped). The mean chosen stroke strength rises with the emphasis (rank correlation
+      ≥ 0.9 over the slider, tested), with small dips where accents saturate at 1;
     * ``seed`` — of the anticipation draws (the result is deterministic for a seed);
     * ``anticipation`` — the window of ``T_a`` (s);
     * ``penalty`` — ``p`` of Eq. 2;
@@ -165,6 +174,7 @@ class _Tables:
     succ_dst: np.ndarray
     succ_w: np.ndarray
     succ_blend: np.ndarray
+    succ_pad: np.ndarray
 
 
 def _tables(graph: MotionGraph) -> _Tables:
@@ -191,12 +201,13 @@ def _tables(graph: MotionGraph) -> _Tables:
     dst = np.array([e.dst for e in graph.edges], dtype=np.int64)[order]
     w = np.array([e.weight for e in graph.edges])[order]
     bl = np.array([e.blend_frames for e in graph.edges], dtype=np.int64)[order]
+    pd = np.array([e.pad_frames for e in graph.edges], dtype=np.int64)[order]
     ptr = np.searchsorted(src[order], np.arange(n + 1))
     rest_blend = np.full(n, max(1, round(graph.params.max_blend * graph.fps)))
     into_rest = dst == graph.rest_index
     rest_blend[src[order][into_rest]] = bl[into_rest]
     t = _Tables(
-        start, end, pre, apex, slen, post, only, strength, energy, rest_blend, ptr, dst, w, bl
+        start, end, pre, apex, slen, post, only, strength, energy, rest_blend, ptr, dst, w, bl, pd
     )
     graph.__dict__["_synth_tables"] = (len(graph.edges), t)
     return t
@@ -270,22 +281,40 @@ def _evaluate(
     # clip's lead to the apex (the apex is never blended); the rest of the window is this
     # clip's first pose, held ("pad")
     blend = tb.succ_blend[a:b][keep]
-    pad = np.maximum(0, blend - lead // 2)
+    # the edge's pad: frames the graph found the blend needs to stay below the recordings' hand
+    # speeds (GraphEdge.pad_frames, see cgvr.gesture.graph.safe_transitions)
+    pad = np.maximum(tb.succ_pad[a:b][keep], blend - lead // 2)
     if overlap:
-        seg0 = base - np.minimum(blend, max(prev_room, 1)) * dt
+        # the window overlaps the previous clip's last L frames, as the graph checked it for
+        # pops; a previous clip with fewer free frames is held at its end pose instead
+        seg0 = base - np.where(blend <= prev_room, blend, 0) * dt
     else:
         seg0 = np.full(cand.shape, base)
     earliest = seg0 + pad * dt
-    t0 = np.clip(target - lead * dt, earliest, earliest + room)
     num = np.where(only, ap, pre) * dt
-    den = target - t0 - np.where(only, 0, ap) * dt
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w = np.where(den > 1e-9, num / np.where(den > 1e-9, den, 1.0), np.inf)
-    exact = np.abs(den - num) < 1e-9
-    w = np.where(exact, 1.0, w)
-    w = np.where((num <= 0) & ~exact, np.inf, w)
     lo = np.where(only, params.stroke_warp[0], params.phrase_warp[0])
     hi = np.where(only, params.stroke_warp[1], params.phrase_warp[1])
+
+    def warp_at(t0: np.ndarray) -> np.ndarray:
+        den = target - t0 - np.where(only, 0, ap) * dt
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = np.where(den > 1e-9, num / np.where(den > 1e-9, den, 1.0), np.inf)
+        exact = np.abs(den - num) < 1e-9
+        w = np.where(exact, 1.0, w)
+        return np.where((num <= 0) & ~exact, np.inf, w)
+
+    natural = target - lead * dt  # the start that puts the apex on the target unwarped
+    if overlap:
+        # blend over the previous clip's end and let the warp align the apex; only when the warp
+        # cannot (the apex would come too early) hold the previous clip's last pose and blend
+        # from that still pose after it ended (both are the windows the graph checked for pops)
+        w = warp_at(earliest)
+        hold_start = base + pad * dt
+        late = (natural > earliest) & ~((lo < w) & (w < hi))
+        t0 = np.where(late, np.clip(natural, hold_start, hold_start + room), earliest)
+    else:  # from a still pose (rest): wait there as long as needed
+        t0 = np.clip(natural, earliest, earliest + room)
+    w = warp_at(t0)
     inb = (lo < w) & (w < hi)
     wc = np.clip(np.where(np.isfinite(w), w, hi), lo, hi)
     if params.time_cost == "paper":  # Eq. 2: w normalized from [min, max] to [0, 1]
@@ -333,7 +362,7 @@ def _evaluate(
         float(c_time[k]),
         float(st[k]),
         int(cand.size),
-        hold=float(t0[k] - earliest[k]),
+        hold=float(max(t0[k] - pad[k] * dt - base, 0.0)),
         pad=int(pad[k]),
     )
 
