@@ -70,6 +70,11 @@ def cases(quick: bool = False) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         synth.green_screen(v.rgb, v.alpha, lighting=0.55, noise=4, seed=3),
         v.alpha,
     )
+    v = synth.draw_visitor(w, h, seed=1)
+    out["visitor, JPEG quality 70"] = (synth.green_screen(v.rgb, v.alpha, seed=1, jpeg=70), v.alpha)
+    if not quick:
+        v = synth.draw_visitor(1280, 720, seed=1)
+        out["visitor, 1280×720"] = (synth.green_screen(v.rgb, v.alpha, seed=1), v.alpha)
     lem = _lemur()
     if lem is not None and not quick:
         fg, a = lem
@@ -144,10 +149,17 @@ def _ffmpeg_fps(frame: np.ndarray, bg: np.ndarray, n: int) -> float:
 
 def speed_rows(quick: bool = False) -> list[dict[str, Any]]:
     """Frames/s of ours and FFmpeg's chain, measured in alternating rounds (this machine is
-    shared: load comes and goes), the best round of each kept."""
+    shared: load comes and goes), the best round of each kept.
+
+    Our CPU time a frame is measured with Numba on one thread (idle worker threads of a
+    parallel pool spin, which a shared machine bills as CPU time without it being work);
+    the frame rate with all cores. FFmpeg's CPU time is that of its whole process tree."""
+    import numba
+
     rows = []
     sizes = [(640, 360)] if quick else [(1280, 720), (1920, 1080)]
     n, rounds = (5, 1) if quick else (20, 3)
+    threads = numba.get_num_threads()
     for w, h in sizes:
         v = synth.draw_visitor(w, h, seed=5)
         frame = synth.green_screen(v.rgb, v.alpha, seed=5)
@@ -158,21 +170,39 @@ def speed_rows(quick: bool = False) -> list[dict[str, Any]]:
         ours, anchor = 0.0, 0.0
         cpu_ours, cpu_ff = math.inf, math.inf
         for _ in range(rounds):
-            t, c = time.perf_counter(), time.process_time()
+            t = time.perf_counter()
             for _ in range(n):
                 keyer.key(frame, bg)
             ours = max(ours, n / (time.perf_counter() - t))
-            cpu_ours = min(cpu_ours, (time.process_time() - c) / n)
+            numba.set_num_threads(1)
+            try:
+                c = time.process_time()
+                for _ in range(n):
+                    keyer.key(frame, bg)
+                cpu_ours = min(cpu_ours, (time.process_time() - c) / n)
+            finally:
+                numba.set_num_threads(threads)
             c = _children_cpu()
             anchor = max(anchor, _ffmpeg_fps(frame, bg, n))
             cpu_ff = min(cpu_ff, (_children_cpu() - c) / n)
         rows.append(
             {
-                "figure": f"CPU time a frame (all threads), {w}×{h}",
-                "unit": "ms (load-independent)",
+                "figure": f"CPU time a frame, {w}×{h}",
+                "unit": "ms (less load-bound)",
                 "ours": 1000 * cpu_ours,
                 "anchor": "FFmpeg chromakey,despill + overlay (same run)",
                 "anchor_value": 1000 * cpu_ff,
+                "ratio": cpu_ff / max(cpu_ours, 1e-12),
+            }
+        )
+        cores = os.cpu_count() or 1
+        rows.append(
+            {
+                "figure": f"frames/s {cores} idle cores' CPU time allows, {w}×{h}",
+                "unit": f"{cores} × 1000 / CPU ms",
+                "ours": cores * 1.0 / max(cpu_ours, 1e-12),
+                "anchor": "FFmpeg, the same from its CPU time",
+                "anchor_value": cores * 1.0 / max(cpu_ff, 1e-12),
                 "ratio": cpu_ff / max(cpu_ours, 1e-12),
             }
         )
@@ -231,12 +261,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--json", action="store_true", help="rows as one JSON list")
     ap.add_argument("--quick", action="store_true", help="small sizes")
+    ap.add_argument("--speed", action="store_true", help="only the speed rows")
     args = ap.parse_args(argv)
-    rows = run(args.quick)
+    rows = speed_rows(args.quick) if args.speed else run(args.quick)
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
         sys.stdout.write("\n")
         return 0
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"1-minute load at the end: {load:.2f} on {os.cpu_count()} cores")
     print(f"{'figure':62s} {'unit':22s} {'ours':>10s} {'anchor':>10s} {'ratio':>7s}")
     for r in rows:
         print(

@@ -248,3 +248,26 @@ def test_the_real_command_exits_2_on_a_bad_height(tmp_path: Path) -> None:
         timeout=120,
     )
     assert out.returncode == 2 and out.stderr.startswith("error: ")
+
+
+def test_no_guided_turns_the_band_refinement_off(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from cgvr.chromakey import synth
+    from cgvr.chromakey.keyer import KeySettings, key_frame
+    from cgvr.chromakey.media import write_image
+
+    v = synth.draw_visitor(320, 200, seed=4)
+    frame = synth.green_screen(v.rgb, v.alpha, seed=4, jpeg=None)
+    sample = tmp_path / "v.png"
+    write_image(sample, frame)
+    mattes = {}
+    for flag in ((), ("--no-guided",)):
+        out = tmp_path / f"alpha{len(flag)}.png"
+        code, _, _ = run(capsys, "chromakey", "matte", sample, "-o", out, *flag)
+        assert code == 0
+        mattes[flag] = read_image(out)[..., 0].astype(int)
+    for flag, guided in (((), True), (("--no-guided",), False)):
+        want = np.round(key_frame(frame, KeySettings(guided=guided)).alpha * 255)
+        assert np.abs(mattes[flag] - want).max() <= 1
+    assert (mattes[()] != mattes[("--no-guided",)]).any()

@@ -196,3 +196,28 @@ def test_browser_snapshots_are_kept_and_checked(client: TestClient, frame_jpeg: 
     assert empty.status_code == 400 and "empty" in empty.json()["error"]
     junk = client.post("/api/chromakey/snapshot-image", content=b"GIF89a-not-really")
     assert junk.status_code == 400 and "not a readable" in junk.json()["error"]
+
+
+def test_qr_link_carries_the_access_token_beyond_loopback(frame_jpeg: bytes) -> None:
+    """A studio started with a token (``--host 0.0.0.0``): the QR's address opens on a phone
+    that has no cookie, and the same address without the token is refused."""
+    from cgvr.studio.pages.chromakey import PAGE
+
+    app = create_app(pages=[PAGE], token="s3cret/+tok", allowed_hosts=["*"])
+    with TestClient(app) as kiosk, TestClient(app) as phone:
+        q = "artwork=henry-viii&height=170&session=tok"
+        r = kiosk.post(f"/api/chromakey/frame?{q}&token=s3cret%2F%2Btok", content=frame_jpeg)
+        assert r.status_code == 200  # the kiosk keeps the token as a cookie from here on
+        snap = kiosk.post("/api/chromakey/snapshot", json={"session": "tok"}).json()
+        assert snap["url"].endswith(f"{snap['path']}?token=s3cret%2F%2Btok")
+        assert phone.get(snap["path"]).status_code == 401  # no token, no cookie: refused
+        got = phone.get(snap["url"])
+        assert got.status_code == 200 and decode_image(got.content).shape == (600, 341, 3)
+        # the browser-composited (WebGL2) snapshot too
+        shot = kiosk.post("/api/chromakey/snapshot-image", content=frame_jpeg).json()
+        assert "?token=s3cret%2F%2Btok" in shot["url"]
+    # loopback studio (no token): a plain address
+    with TestClient(create_app(pages=[PAGE])) as c:
+        c.post(f"/api/chromakey/frame?{q}", content=frame_jpeg)
+        snap = c.post("/api/chromakey/snapshot", json={"session": "tok"}).json()
+        assert "token" not in snap["url"] and snap["url"].endswith(snap["path"])

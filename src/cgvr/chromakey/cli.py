@@ -78,6 +78,11 @@ def _key_options(p: argparse.ArgumentParser) -> None:
         help="keep the matte's hard edges as the chroma (4:2:0) blurred them",
     )
     g.add_argument(
+        "--no-guided",
+        action="store_true",
+        help="skip the luma-guided refinement of the edge band (4:2:0 video, JPEG ringing)",
+    )
+    g.add_argument(
         "--plate-every",
         type=int,
         default=4,
@@ -123,6 +128,7 @@ def settings_from_args(args: argparse.Namespace, *, video: bool = False) -> Any:
         garbage=_polygon(args.garbage) if args.garbage else None,
         temporal=temporal,
         sharpen=not getattr(args, "no_sharpen", False),
+        guided=not getattr(args, "no_guided", False),
         plate_every=getattr(args, "plate_every", 4),
     ).checked()
 

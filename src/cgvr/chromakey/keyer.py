@@ -22,7 +22,9 @@ The paper (§III.B, §IV) keys the visitor in front of a green sheet with a comm
    pixel, ``C - B = α(F̂ - B) + σB``; the projection alone reads that as transparency, so the
    two unknowns are solved together (a ridge on ``σ`` keeps dark subjects, where the two
    directions nearly coincide, on the plain projection).
-   Hard outlines blurred by 4:2:0 chroma subsampling are then restored
+   4:2:0 video and JPEG carry chroma at half resolution (and JPEG rings it beside edges),
+   so the band is then refined with luma, which is at full resolution, as the guide of a
+   guided filter (:func:`guided_refine`), and hard outlines are restored
    (:func:`sharpen_hard_edges`).
    Method ``"difference"`` is the Keylight/Vlahos colour-difference matte
    ``α = 1 - (K - max(others)) / (K_B - max(others_B))`` against the same local plate.
@@ -32,8 +34,13 @@ The paper (§III.B, §IV) keys the visitor in front of a green sheet with a comm
    sheet's own contribution removed exactly on edges), then the key channel is limited to the
    average (or max) of the other two ("despill").
 
-Hot loops are fused Numba kernels (parallel over rows, GIL released), so a 1080p frame is keyed
-and composited in a few tens of milliseconds on two cores.
+Hot loops are fused Numba kernels over the uint8 frame in float32 (parallel over rows, GIL
+released). Per frame, one classify pass puts every pixel in one of three classes (sheet,
+between, confident) and records, for each run of ``SPAN`` pixels of a row, the largest class:
+the later passes (unmixing, refinement, sharpening, temporal, colour) work on the runs that
+hold anything but sheet — the transition band and the subject, a small share of a frame —
+and the rest is filled as blocks (alpha 0, the background). The clean plate is reused for
+``plate_every`` frames, scratch arrays from frame to frame.
 """
 
 from __future__ import annotations
@@ -59,6 +66,8 @@ SPILL_RIDGE, SPILL_MAX = 1.0, 0.3
 #: Hard-edge sharpening: window radius for "opaque and clear both near", radius and largest
 #: share of mixed pixels for "a thin band", and the contrast gain about alpha = 0.5.
 HARD_R, HARD_BAND_R, HARD_BAND_MAX, HARD_GAIN = 4, 6, 0.37, 2.0
+#: What counts as a mixed pixel for "a thin band".
+HARD_MIX = (0.05, 0.95)
 #: Luma weight in the YCbCr distance: shadows on the sheet change luma, not chroma.
 LUMA_WEIGHT = 0.3
 #: Luma weight when unmixing: luma is at full resolution in 4:2:0 video, chroma is not.
@@ -94,6 +103,8 @@ class KeySettings:
       of a stream (1: every frame).
     * ``sharpen``: sharpen hard edges that chroma subsampling blurred
       (:func:`sharpen_hard_edges`); soft edges (hair, fur) are left alone.
+    * ``guided``: refine the transition band with a luma-guided filter
+      (:func:`guided_refine`): luma is at full resolution in 4:2:0 video, chroma is not.
     """
 
     method: Method = "distance"
@@ -108,6 +119,7 @@ class KeySettings:
     garbage: tuple[tuple[float, float], ...] | None = None
     temporal: float = 0.0
     sharpen: bool = True
+    guided: bool = True
     plate_every: int = 4
 
     def checked(self) -> KeySettings:
@@ -386,12 +398,77 @@ def _block_sums(frame, interior, block, fg):  # type: ignore[no-untyped-def]
             fg[by, bx, 3] = n
 
 
+#: Pixels a run of a row: the classify pass records each run's largest class, so the later
+#: passes skip runs that are all sheet (most of a frame) with one branch and a block copy.
+SPAN = 16
+
+
+@nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
+def _pass_classify(frame2, plate2, wy, lo2, hi2, cls, spans):  # type: ignore[no-untyped-def]
+    """Class of every pixel by its weighted YCbCr distance ``d`` to the local plate (step 3):
+    0 sheet (``d ≤ t_lo``), 2 confident foreground (``d ≥ t_hi``), 1 between; compared as
+    squares (no square root, no float image written). ``spans[y, s]``: the largest class in
+    pixels ``s·SPAN … (s+1)·SPAN - 1`` of row ``y``. ``frame2``/``plate2``: the images as
+    rows of bytes (a branch-free loop over a flat row is what the compiler vectorizes)."""
+    h, w = cls.shape
+    for y in nb.prange(h):
+        frow = frame2[y]
+        prow = plate2[y]
+        crow = cls[y]
+        for x in range(w):
+            r = np.float32(frow[3 * x]) - np.float32(prow[3 * x])
+            g = np.float32(frow[3 * x + 1]) - np.float32(prow[3 * x + 1])
+            b = np.float32(frow[3 * x + 2]) - np.float32(prow[3 * x + 2])
+            yy = _KR * r + _KG * g + _KB * b
+            cb = _CB_R * r + _CB_G * g + _HALF * b
+            cr = _HALF * r + _CR_G * g + _CR_B * b
+            d2 = wy * yy * yy + cb * cb + cr * cr
+            crow[x] = np.uint8(d2 > lo2) + np.uint8(d2 >= hi2)
+        for s in range(spans.shape[1]):
+            m = np.uint8(0)
+            for x in range(s * SPAN, min(w, (s + 1) * SPAN)):
+                m = max(m, crow[x])
+            spans[y, s] = m
+
+
+@nb.njit(parallel=True, nogil=True, cache=True)
+def _block_sums_spans(frame, ero, spans, block, fg):  # type: ignore[no-untyped-def]
+    """:func:`_block_sums` over interior pixels (``ero == 2``: confident within the erosion
+    radius), skipping blocks whose rows' runs hold no confident pixel."""
+    h, w = frame.shape[0], frame.shape[1]
+    for by in nb.prange(fg.shape[0]):
+        y0, y1 = by * block, min(h, (by + 1) * block)
+        for bx in range(fg.shape[1]):
+            s = (bx * block) // SPAN
+            any2 = False
+            for y in range(y0, y1):
+                any2 |= spans[y, s] == 2
+            s0 = 0
+            s1 = 0
+            s2 = 0
+            n = 0
+            if any2:
+                for y in range(y0, y1):
+                    for x in range(bx * block, min(w, (bx + 1) * block)):
+                        if ero[y, x] == 2:
+                            s0 += frame[y, x, 0]
+                            s1 += frame[y, x, 1]
+                            s2 += frame[y, x, 2]
+                            n += 1
+            fg[by, bx, 0] = s0
+            fg[by, bx, 1] = s1
+            fg[by, bx, 2] = s2
+            fg[by, bx, 3] = n
+
+
 @nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
 def _pass_alpha(
     frame,
     plate,
-    dist,
-    interior,
+    cls,
+    ero,
+    spans,
+    wy,
     fhat,
     t_lo,
     t_hi,
@@ -404,7 +481,10 @@ def _pass_alpha(
     smax,
     alpha,
 ):
-    """Soft matte: interior 1, below t_lo 0; between, unmixed from C = aF + (1-a)B."""
+    """Soft matte: interior 1, sheet (class 0) 0; between, unmixed from C = aF + (1-a)B.
+
+    Only the transition band (class 1, and confident pixels within the erosion radius of
+    it) is computed at full resolution, from its own pixel; runs of sheet are filled."""
     h, w = frame.shape[0], frame.shape[1]
     span = t_hi - t_lo
     for y in nb.prange(h):
@@ -413,109 +493,121 @@ def _pass_alpha(
         gy = min(max((y + 0.5) * gh / h - 0.5, 0.0), gh - 1.0)
         y0 = min(int(gy), gh - 2)
         fy = gy - y0
-        for x in range(w):
-            d = dist[y, x]
-            if interior[y, x]:
-                alpha[y, x] = 1.0
+        for sx in range(spans.shape[1]):
+            if spans[y, sx] == 0:  # all sheet: alpha stays 0 (the caller zeroed it)
                 continue
-            if d <= t_lo:
-                alpha[y, x] = 0.0
-                continue
-            a = (d - t_lo) / span
-            if not unmix:
-                alpha[y, x] = min(max(a, 0.0), 1.0)
-                continue
-            # F̂ sampled bilinearly from its grid, for mixed pixels only (a thin set)
-            gx = min(max((x + 0.5) * gw / w - 0.5, 0.0), gw - 1.0)
-            x0 = min(int(gx), gw - 2)
-            fx = gx - x0
-            w00 = (1.0 - fx) * (1.0 - fy)
-            w01 = fx * (1.0 - fy)
-            w10 = (1.0 - fx) * fy
-            w11 = fx * fy
-            fs = (
-                w00 * fhat[y0, x0, 3]
-                + w01 * fhat[y0, x0 + 1, 3]
-                + w10 * fhat[y0 + 1, x0, 3]
-                + w11 * fhat[y0 + 1, x0 + 1, 3]
-            )
-            if fs > 12:
-                fr = (
-                    w00 * fhat[y0, x0, 0]
-                    + w01 * fhat[y0, x0 + 1, 0]
-                    + w10 * fhat[y0 + 1, x0, 0]
-                    + w11 * fhat[y0 + 1, x0 + 1, 0]
+            xa = sx * SPAN
+            xb = min(w, xa + SPAN)
+            for x in range(xa, xb):
+                c = cls[y, x]
+                if c == 0:
+                    alpha[y, x] = 0.0
+                    continue
+                if ero[y, x] == 2:
+                    alpha[y, x] = 1.0
+                    continue
+                r = np.float32(frame[y, x, 0]) - np.float32(brow[x, 0])
+                g = np.float32(frame[y, x, 1]) - np.float32(brow[x, 1])
+                b = np.float32(frame[y, x, 2]) - np.float32(brow[x, 2])
+                yy = _KR * r + _KG * g + _KB * b
+                cb = _CB_R * r + _CB_G * g + _HALF * b
+                cr = _HALF * r + _CR_G * g + _CR_B * b
+                d = np.sqrt(wy * yy * yy + cb * cb + cr * cr)
+                a = (d - t_lo) / span
+                if not unmix:
+                    alpha[y, x] = min(max(a, 0.0), 1.0)
+                    continue
+                # F̂ sampled bilinearly from its grid, for mixed pixels only (a thin set)
+                gx = min(max((x + 0.5) * gw / w - 0.5, 0.0), gw - 1.0)
+                x0 = min(int(gx), gw - 2)
+                fx = gx - x0
+                w00 = (1.0 - fx) * (1.0 - fy)
+                w01 = fx * (1.0 - fy)
+                w10 = (1.0 - fx) * fy
+                w11 = fx * fy
+                fs = (
+                    w00 * fhat[y0, x0, 3]
+                    + w01 * fhat[y0, x0 + 1, 3]
+                    + w10 * fhat[y0 + 1, x0, 3]
+                    + w11 * fhat[y0 + 1, x0 + 1, 3]
                 )
-                fg_ = (
-                    w00 * fhat[y0, x0, 1]
-                    + w01 * fhat[y0, x0 + 1, 1]
-                    + w10 * fhat[y0 + 1, x0, 1]
-                    + w11 * fhat[y0 + 1, x0 + 1, 1]
-                )
-                fb = (
-                    w00 * fhat[y0, x0, 2]
-                    + w01 * fhat[y0, x0 + 1, 2]
-                    + w10 * fhat[y0 + 1, x0, 2]
-                    + w11 * fhat[y0 + 1, x0 + 1, 2]
-                )
-                # C - B and F - B in weighted YCbCr
-                br = np.float32(brow[x, 0])
-                bg = np.float32(brow[x, 1])
-                bb = np.float32(brow[x, 2])
-                r = np.float32(frame[y, x, 0]) - br
-                g = np.float32(frame[y, x, 1]) - bg
-                b = np.float32(frame[y, x, 2]) - bb
-                r2 = fr - br
-                g2 = fg_ - bg
-                b2 = fb - bb
-                y1 = 0.299 * r + 0.587 * g + 0.114 * b
-                u1 = -0.168736 * r - 0.331264 * g + 0.5 * b
-                v1 = 0.5 * r - 0.418688 * g - 0.081312 * b
-                y2 = 0.299 * r2 + 0.587 * g2 + 0.114 * b2
-                u2 = -0.168736 * r2 - 0.331264 * g2 + 0.5 * b2
-                v2 = 0.5 * r2 - 0.418688 * g2 - 0.081312 * b2
-                den = wp * y2 * y2 + u2 * u2 + v2 * v2
-                if den > t_hi * t_hi:
-                    dot = wp * y1 * y2 + u1 * u2 + v1 * v2
-                    p = dot / den
-                    if ridge > 0.0:
-                        yb = 0.299 * br + 0.587 * bg + 0.114 * bb
-                        ub = -0.168736 * br - 0.331264 * bg + 0.5 * bb
-                        vb = 0.5 * br - 0.418688 * bg - 0.081312 * bb
-                        uv = wp * y2 * yb + u2 * ub + v2 * vb
-                        vv = wp * yb * yb + ub * ub + vb * vb
-                        vc = wp * y1 * yb + u1 * ub + v1 * vb
-                        vr = vv * (1.0 + ridge)
-                        det = den * vr - uv * uv
-                        if det > 1e-6:
-                            sg = (den * vc - uv * dot) / det
-                            if sg > smax:
-                                sg = smax
-                            if sg > 0.0:
-                                p = (dot - sg * uv) / den
-                                y1 -= sg * yb
-                                u1 -= sg * ub
-                                v1 -= sg * vb
-                                dot = wp * y1 * y2 + u1 * u2 + v1 * v2
-                    n1 = math.sqrt(wp * y1 * y1 + u1 * u1 + v1 * v1)
-                    cosang = dot / (math.sqrt(den) * n1 + 1e-6)
-                    # trust the projection when C - B points along F - B
-                    tr = (cosang - cos_lo) / (cos_hi - cos_lo)
-                    if tr > 1.0:
-                        tr = 1.0
-                    if tr > 0.0:
-                        # near t_lo the distance is mostly sheet noise: fade it in
-                        ramp = (d - t_lo) / (ramp_w * t_lo + 1e-3)
-                        if ramp < 1.0:
-                            p *= ramp
-                        if a > 1.0:
-                            a = 1.0
-                        a = tr * p + (1.0 - tr) * a
-            if a < 0.0:
-                a = 0.0
-            elif a > 1.0:
-                a = 1.0
-            alpha[y, x] = a
+                if fs > 12:
+                    fr = (
+                        w00 * fhat[y0, x0, 0]
+                        + w01 * fhat[y0, x0 + 1, 0]
+                        + w10 * fhat[y0 + 1, x0, 0]
+                        + w11 * fhat[y0 + 1, x0 + 1, 0]
+                    )
+                    fg_ = (
+                        w00 * fhat[y0, x0, 1]
+                        + w01 * fhat[y0, x0 + 1, 1]
+                        + w10 * fhat[y0 + 1, x0, 1]
+                        + w11 * fhat[y0 + 1, x0 + 1, 1]
+                    )
+                    fb = (
+                        w00 * fhat[y0, x0, 2]
+                        + w01 * fhat[y0, x0 + 1, 2]
+                        + w10 * fhat[y0 + 1, x0, 2]
+                        + w11 * fhat[y0 + 1, x0 + 1, 2]
+                    )
+                    # C - B and F - B in weighted YCbCr
+                    br = np.float32(brow[x, 0])
+                    bg = np.float32(brow[x, 1])
+                    bb = np.float32(brow[x, 2])
+                    r = np.float32(frame[y, x, 0]) - br
+                    g = np.float32(frame[y, x, 1]) - bg
+                    b = np.float32(frame[y, x, 2]) - bb
+                    r2 = fr - br
+                    g2 = fg_ - bg
+                    b2 = fb - bb
+                    y1 = 0.299 * r + 0.587 * g + 0.114 * b
+                    u1 = -0.168736 * r - 0.331264 * g + 0.5 * b
+                    v1 = 0.5 * r - 0.418688 * g - 0.081312 * b
+                    y2 = 0.299 * r2 + 0.587 * g2 + 0.114 * b2
+                    u2 = -0.168736 * r2 - 0.331264 * g2 + 0.5 * b2
+                    v2 = 0.5 * r2 - 0.418688 * g2 - 0.081312 * b2
+                    den = wp * y2 * y2 + u2 * u2 + v2 * v2
+                    if den > t_hi * t_hi:
+                        dot = wp * y1 * y2 + u1 * u2 + v1 * v2
+                        p = dot / den
+                        if ridge > 0.0:
+                            yb = 0.299 * br + 0.587 * bg + 0.114 * bb
+                            ub = -0.168736 * br - 0.331264 * bg + 0.5 * bb
+                            vb = 0.5 * br - 0.418688 * bg - 0.081312 * bb
+                            uv = wp * y2 * yb + u2 * ub + v2 * vb
+                            vv = wp * yb * yb + ub * ub + vb * vb
+                            vc = wp * y1 * yb + u1 * ub + v1 * vb
+                            vr = vv * (1.0 + ridge)
+                            det = den * vr - uv * uv
+                            if det > 1e-6:
+                                sg = (den * vc - uv * dot) / det
+                                if sg > smax:
+                                    sg = smax
+                                if sg > 0.0:
+                                    p = (dot - sg * uv) / den
+                                    y1 -= sg * yb
+                                    u1 -= sg * ub
+                                    v1 -= sg * vb
+                                    dot = wp * y1 * y2 + u1 * u2 + v1 * v2
+                        n1 = math.sqrt(wp * y1 * y1 + u1 * u1 + v1 * v1)
+                        cosang = dot / (math.sqrt(den) * n1 + 1e-6)
+                        # trust the projection when C - B points along F - B
+                        tr = (cosang - cos_lo) / (cos_hi - cos_lo)
+                        if tr > 1.0:
+                            tr = 1.0
+                        if tr > 0.0:
+                            # near t_lo the distance is mostly sheet noise: fade it in
+                            ramp = (d - t_lo) / (ramp_w * t_lo + 1e-3)
+                            if ramp < 1.0:
+                                p *= ramp
+                            if a > 1.0:
+                                a = 1.0
+                            a = tr * p + (1.0 - tr) * a
+                if a < 0.0:
+                    a = 0.0
+                elif a > 1.0:
+                    a = 1.0
+                alpha[y, x] = a
 
 
 @nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
@@ -586,18 +678,41 @@ def _pass_color(frame, plate, alpha, key_ch, mode, strength, background, has_bg,
 
 @nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
 def _pass_finish(  # type: ignore[no-untyped-def]
-    a, sharpen, r, rb, fmax, gain, prev, weight, has_prev,
+    a, spans, sharpen, r, rb, fmax, gain, mlo, mhi, prev, pspans, weight, has_prev, track,
     frame, plate, key_ch, mode, strength, background, has_bg, alpha, fg, out,
 ):  # fmt: skip
     """Sharpening, temporal smoothing and colour in one pass over the frame (no garbage
-    matte, erosion or feather in between): the same values as the three passes in turn."""
+    matte, erosion or feather in between): the same values as the three passes in turn.
+
+    A run that is sheet in this frame (``spans == 0``) and was clear in the previous one
+    (``pspans == 0``) is alpha 0 through every step: it is skipped, and the caller fills it
+    as a block (``alpha`` and ``fg`` zero, ``out`` the background), which is most of a
+    frame. ``track``: keep the final matte in ``prev`` (in place: each pixel reads its own
+    previous value only) and which runs of it are non-zero in ``pspans``, for the next
+    frame."""
     for y in nb.prange(a.shape[0]):
-        for x in range(a.shape[1]):
-            v = _sharp_px(a, y, x, r, rb, fmax, gain) if sharpen else a[y, x]
-            if has_prev:
-                v = _temporal_px(v, prev[y, x], weight)
-            alpha[y, x] = v
-            _color_px(frame, plate, y, x, v, key_ch, mode, strength, background, has_bg, fg, out)
+        w = a.shape[1]
+        for s in range(spans.shape[1]):
+            xa = s * SPAN
+            xb = min(w, xa + SPAN)
+            if spans[y, s] == 0 and (not has_prev or pspans[y, s] == 0):
+                if track:
+                    pspans[y, s] = 0
+                continue
+            nonzero = False
+            for x in range(xa, xb):
+                v = _sharp_px(a, y, x, r, rb, fmax, gain, mlo, mhi) if sharpen else a[y, x]
+                if has_prev:
+                    v = _temporal_px(v, prev[y, x], weight)
+                if track:
+                    prev[y, x] = v
+                nonzero |= v > 0.0
+                alpha[y, x] = v
+                _color_px(
+                    frame, plate, y, x, v, key_ch, mode, strength, background, has_bg, fg, out
+                )
+            if track:
+                pspans[y, s] = 1 if nonzero else 0
 
 
 # -- the keyer -----------------------------------------------------------------------------
@@ -635,6 +750,10 @@ class Keyer:
         self._plate: tuple[Plate, np.ndarray] | None = None  # the plate and it at full size
         self._plate_age = 0
         self._garbage: np.ndarray | None = None
+        # scratch reused frame to frame (never returned): pixel classes, their erosion,
+        # the runs' classes, and the runs of the previous matte that are non-zero
+        self._scratch: dict[str, np.ndarray] = {}
+        self._pspans: np.ndarray | None = None
         self._key: np.ndarray | None = (
             None
             if self.settings.key_color is None
@@ -644,6 +763,7 @@ class Keyer:
     def reset(self) -> None:
         """Forget the previous frame (a new visitor, a new take)."""
         self._prev = None
+        self._pspans = None
         self._plate = None
         if self.settings.key_color is None:
             self._key = None
@@ -702,32 +822,36 @@ class Keyer:
         # no garbage matte, erosion or feather: the last three steps run as one pass
         fused = s.garbage is None and s.erode == 0 and s.feather <= 0
         if s.method == "distance":
-            dist = np.empty((h, w), np.float32)
-            conf = np.empty((h, w), np.uint8)
-            _pass_distance(f, B, np.float32(LUMA_WEIGHT), np.float32(t_hi), dist, conf)
+            ns = -(-w // SPAN)
+            cls = self._buffer("cls", (h, w), np.uint8)
+            ero = self._buffer("ero", (h, w), np.uint8)
+            spans = self._buffer("spans", (h, ns), np.uint8)
+            _pass_classify(
+                f.reshape(h, -1), B.reshape(h, -1), np.float32(LUMA_WEIGHT),
+                np.float32(t_lo * t_lo), np.float32(t_hi * t_hi), cls, spans,
+            )  # fmt: skip
+            # interior: confident (class 2) everywhere within r, i.e. the erosion is 2
             r = max(3, round(min(h, w) / 150))
-            interior = cv2.erode(conf, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1,) * 2))
+            cv2.erode(cls, cv2.getStructuringElement(cv2.MORPH_RECT, (2 * r + 1,) * 2), dst=ero)
             nby, nbx = max(2, -(-h // FG_BLOCK)), max(2, -(-w // FG_BLOCK))
-            fg_grid = np.zeros((nby, nbx, 4), np.float32)
-            _block_sums(f, interior, FG_BLOCK, fg_grid)
+            fg_grid = np.empty((nby, nbx, 4), np.float32)
+            _block_sums_spans(f, ero, spans, FG_BLOCK, fg_grid)
             F = _foreground_colors(fg_grid)
+            # runs of sheet are skipped by the pass: they stay 0 (a kept buffer when the
+            # steps that follow make their own arrays, a new one when it may be returned)
+            if fused:
+                alpha = self._buffer("raw", (h, w), np.float32)
+                alpha.fill(0.0)
+            else:
+                alpha = np.zeros((h, w), np.float32)
             _pass_alpha(
-                f,
-                B,
-                dist,
-                interior,
-                F,
-                t_lo,
-                t_hi,
-                UNMIX_LUMA_WEIGHT,
-                bool(s.unmix),
-                COS_LO,
-                COS_HI,
-                RAMP,
-                SPILL_RIDGE,
-                SPILL_MAX,
+                f, B, cls, ero, spans, np.float32(LUMA_WEIGHT), F, t_lo, t_hi,
+                UNMIX_LUMA_WEIGHT, bool(s.unmix), COS_LO, COS_HI, RAMP, SPILL_RIDGE, SPILL_MAX,
                 alpha,
-            )
+            )  # fmt: skip
+            if s.guided and s.unmix:
+                refined = self._buffer("guided", (h, w), np.float32) if fused else None
+                alpha = guided_refine(alpha, f, spans, refined)
             if s.sharpen and not fused:
                 alpha = sharpen_hard_edges(alpha)
         else:
@@ -744,18 +868,36 @@ class Keyer:
         fg = np.empty((h, w, 3), np.uint8)
         out = np.empty((h, w, 3), np.uint8) if bg is not None else np.empty((1, 1, 3), np.uint8)
         if fused:
+            ns = -(-w // SPAN)
+            if s.method == "distance":
+                spans = self._scratch["spans"]
+            else:  # the colour-difference matte has no classes: no run is skipped
+                spans = self._buffer("spans", (h, ns), np.uint8)
+                spans.fill(1)
+            track = s.temporal > 0
             prev = self._prev
-            has_prev = s.temporal > 0 and prev is not None and prev.shape == alpha.shape
-            final = np.empty_like(alpha)
+            has_prev = track and prev is not None and prev.shape == alpha.shape
+            if track and not has_prev:
+                prev = np.zeros((h, w), np.float32)
+                self._pspans = np.zeros((h, ns), np.uint8)
+            pspans = self._pspans if track else None
+            if pspans is None:
+                pspans = np.zeros((1, 1), np.uint8)
+            # skipped runs are alpha 0: no foreground, the background shows (block fills)
+            final = np.zeros_like(alpha)
+            fg = np.zeros((h, w, 3), np.uint8)
+            if bg is not None:
+                out = bg.copy()
             _pass_finish(
-                alpha, s.sharpen and s.method == "distance", HARD_R, HARD_BAND_R,
+                alpha, spans, s.sharpen and s.method == "distance", HARD_R, HARD_BAND_R,
                 np.float32(HARD_BAND_MAX), np.float32(HARD_GAIN),
-                prev if has_prev else alpha, np.float32(s.temporal), has_prev,
-                f, B, plate.key_channel, _DESPILL_MODE[s.despill], np.float32(s.spill),
+                np.float32(HARD_MIX[0]), np.float32(HARD_MIX[1]),
+                prev if prev is not None else alpha, pspans, np.float32(s.temporal), has_prev,
+                track, f, B, plate.key_channel, _DESPILL_MODE[s.despill], np.float32(s.spill),
                 bg if bg is not None else out, bg is not None, final, fg, out,
             )  # fmt: skip
-            if s.temporal > 0:
-                self._prev = final.copy()
+            if track:
+                self._prev = prev  # updated in place by the pass: no copy
             return KeyResult(final, fg, out if bg is not None else None, plate, t_lo, t_hi)
         alpha = self._clean(alpha, w, h)
         _pass_color(
@@ -771,6 +913,13 @@ class Keyer:
             out,
         )
         return KeyResult(alpha, fg, out if bg is not None else None, plate, t_lo, t_hi)
+
+    def _buffer(self, name: str, shape: tuple[int, int], dtype: type) -> np.ndarray:
+        """A scratch array kept between frames (re-made when the frame size changes)."""
+        buf = self._scratch.get(name)
+        if buf is None or buf.shape != shape:
+            buf = self._scratch[name] = np.empty(shape, dtype)
+        return buf
 
     def _clean(self, alpha: np.ndarray, w: int, h: int) -> np.ndarray:
         """Garbage matte, erosion/dilation, feather, temporal smoothing (step 4)."""
@@ -800,6 +949,117 @@ def _border_values(a: np.ndarray) -> np.ndarray:
     return np.concatenate([a[:b].ravel(), a[:, :b].ravel(), a[:, -b:].ravel()])
 
 
+#: Luma-guided refinement of the band: window radius, and the regularizer ε (luma² units).
+GUIDE_R, GUIDE_EPS = 2, 64.0
+#: Faint values (below GUIDE_LOW) are also checked over a wider window (radius GUIDE_RL);
+#: what is left below GUIDE_CLIP is compression noise, not a strand: 0.
+GUIDE_LOW, GUIDE_RL, GUIDE_CLIP, GUIDE_CLIP_C = 0.3, 5, 0.06, 0.5
+
+
+def guided_refine(
+    alpha: np.ndarray,
+    frame: np.ndarray,
+    spans: np.ndarray | None = None,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Edge-aware upsampling of the chroma-limited matte, in the transition band only.
+
+    4:2:0 video and JPEG carry chroma at half resolution, so a matte read from chroma is a
+    blurred (and, in a JPEG, block-ringing) version of the true one, while luma is sharp.
+    A guided filter (He, Sun & Tang) with luma ``I`` as the guide fits ``α ≈ a·I + b`` in a
+    ``(2·GUIDE_R+1)²`` window around each mixed pixel, ``a = cov(I, α) / (var I + ε)``, and
+    evaluates it at the pixel's own luma: a thin dark strand comes back one pixel wide and
+    the ring of chroma bleed beside an edge falls to the sheet's luma, i.e. to 0. Where the
+    window's luma is flat (a green-ish garment as bright as the sheet: the edge is in chroma
+    only), ``var I ≪ ε`` and the raw matte is kept: the result is ``c·q + (1-c)·α`` with
+    ``c = var I / (var I + ε)``. Only mixed pixels (strictly between 0 and 1) are touched;
+    ``spans`` (from the classify pass) skips runs of pure sheet. A faint value is also
+    fitted over a wider window (every other pixel of it) and the lower estimate kept: JPEG's
+    chroma ringing a few pixels beside a strong edge has the sheet's luma. What is left
+    under ``GUIDE_CLIP`` is 0. ``out``: a buffer to write into (zeroed here).
+    """
+    a = np.ascontiguousarray(alpha, np.float32)
+    f = np.ascontiguousarray(frame[:, :, :3])
+    h, w = a.shape
+    if spans is None:
+        spans = np.ones((h, -(-w // SPAN)), np.uint8)
+    luma = cv2.cvtColor(f, cv2.COLOR_RGB2GRAY)
+    if out is None:
+        out = np.zeros_like(a)
+    else:
+        out.fill(0.0)
+    _guided(
+        a,
+        luma,
+        spans,
+        GUIDE_R,
+        np.float32(GUIDE_EPS),
+        np.float32(GUIDE_LOW),
+        GUIDE_RL,
+        np.float32(GUIDE_CLIP),
+        np.float32(GUIDE_CLIP_C),
+        out,
+    )
+    return out
+
+
+@nb.njit(inline="always", fastmath=True)
+def _guided_px(a, luma, y, x, r, eps, step):  # type: ignore[no-untyped-def]
+    """The guided-filter estimate at (y, x) from its (2r+1)² window (every ``step``-th
+    row and column of it), and ``c``."""
+    h, w = a.shape
+    lo = max(0, y - r)
+    hi = min(h, y + r + 1)
+    x0 = max(0, x - r)
+    x1 = min(w, x + r + 1)
+    n = np.float32(0.0)
+    si = np.float32(0.0)
+    sp = np.float32(0.0)
+    sii = np.float32(0.0)
+    sip = np.float32(0.0)
+    for yy in range(lo, hi, step):
+        for xx in range(x0, x1, step):
+            i_ = np.float32(luma[yy, xx])
+            p = a[yy, xx]
+            n += np.float32(1.0)
+            si += i_
+            sp += p
+            sii += i_ * i_
+            sip += i_ * p
+    mi = si / n
+    mp = sp / n
+    var = max(sii / n - mi * mi, np.float32(0.0))
+    k = (sip / n - mi * mp) / (var + eps)
+    return mp + k * (np.float32(luma[y, x]) - mi), var / (var + eps)
+
+
+@nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
+def _guided(a, luma, spans, r, eps, low, rl, clip, clip_c, out):  # type: ignore[no-untyped-def]
+    h, w = a.shape
+    for y in nb.prange(h):
+        for s in range(spans.shape[1]):
+            if spans[y, s] == 0:  # pure sheet in this row's run: alpha 0 (out is zeroed)
+                continue
+            for x in range(s * SPAN, min(w, (s + 1) * SPAN)):
+                v = a[y, x]
+                if not (0.0 < v < 1.0):  # clear and opaque pixels are kept
+                    out[y, x] = v
+                    continue
+                q, c = _guided_px(a, luma, y, x, r, eps, 1)
+                q = c * q + (np.float32(1.0) - c) * v
+                edge = False
+                if v < low and rl > r:
+                    # a faint value: JPEG ringing beside a strong edge reads as one; a wide
+                    # window reaches the edge, and where its luma says "sheet" it is lowered
+                    q2, c2 = _guided_px(a, luma, y, x, rl, eps, 2)
+                    q2 = c2 * q2 + (np.float32(1.0) - c2) * v
+                    q = min(q, q2)
+                    edge = c2 > clip_c
+                if edge and q < clip:  # what is left beside the edge is ringing: 0
+                    q = np.float32(0.0)
+                out[y, x] = min(max(q, np.float32(0.0)), np.float32(1.0))
+
+
 def sharpen_hard_edges(alpha: np.ndarray) -> np.ndarray:
     """Undo the blur that 4:2:0 chroma subsampling puts on *hard* matte edges.
 
@@ -814,12 +1074,15 @@ def sharpen_hard_edges(alpha: np.ndarray) -> np.ndarray:
     """
     a = np.ascontiguousarray(alpha, np.float32)
     out = np.empty_like(a)
-    _sharpen(a, HARD_R, HARD_BAND_R, np.float32(HARD_BAND_MAX), np.float32(HARD_GAIN), out)
+    _sharpen(
+        a, HARD_R, HARD_BAND_R, np.float32(HARD_BAND_MAX), np.float32(HARD_GAIN),
+        np.float32(HARD_MIX[0]), np.float32(HARD_MIX[1]), out,
+    )  # fmt: skip
     return out
 
 
 @nb.njit(inline="always", fastmath=True)
-def _sharp_px(a, y, x, r, rb, fmax, gain):  # type: ignore[no-untyped-def]
+def _sharp_px(a, y, x, r, rb, fmax, gain, mlo, mhi):  # type: ignore[no-untyped-def]
     """Alpha at (y, x) after :func:`sharpen_hard_edges`: only mixed pixels are looked at (a
     thin set at any resolution): opaque and clear within ``r`` (outside the frame ignored),
     and the share of mixed pixels within ``rb`` (edges replicated)."""
@@ -845,7 +1108,7 @@ def _sharp_px(a, y, x, r, rb, fmax, gain):  # type: ignore[no-untyped-def]
         for dx in range(-rb, rb + 1):
             xx = min(max(x + dx, 0), w - 1)
             u = a[yy, xx]
-            if 0.05 <= u <= 0.95:
+            if mlo <= u <= mhi:
                 n += 1
         if n >= limit:  # a wide band of mixed pixels: a soft edge
             return v
@@ -854,10 +1117,10 @@ def _sharp_px(a, y, x, r, rb, fmax, gain):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
-def _sharpen(a, r, rb, fmax, gain, out):  # type: ignore[no-untyped-def]
+def _sharpen(a, r, rb, fmax, gain, mlo, mhi, out):  # type: ignore[no-untyped-def]
     for y in nb.prange(a.shape[0]):
         for x in range(a.shape[1]):
-            out[y, x] = _sharp_px(a, y, x, r, rb, fmax, gain)
+            out[y, x] = _sharp_px(a, y, x, r, rb, fmax, gain, mlo, mhi)
 
 
 def temporal_smooth(prev: np.ndarray, cur: np.ndarray, weight: float) -> np.ndarray:
@@ -939,6 +1202,7 @@ __all__ = [
     "default_thresholds",
     "estimate_key_color",
     "estimate_plate",
+    "guided_refine",
     "key_frame",
     "matte",
     "rgb_to_ycbcr",

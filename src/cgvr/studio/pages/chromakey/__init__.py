@@ -363,6 +363,28 @@ def _qr_svg(url: str) -> str:
     return buf.getvalue().decode()
 
 
+def _studio_token(app: Any) -> str | None:
+    """The access token the studio was started with (``cgvr studio --host`` beyond loopback),
+    read from its guard middleware's configuration; None when it runs without one."""
+    from cgvr.studio.app import GuardMiddleware
+
+    for m in getattr(app, "user_middleware", ()):
+        if m.cls is GuardMiddleware:
+            token = m.kwargs.get("token")
+            return str(token) if token else None
+    return None
+
+
+def _snapshot_url(request: Request, path: str) -> str:
+    """The absolute address a phone opens: with ``?token=`` when the studio needs its token
+    (a phone has no cookie yet; the guard accepts the token in the query once)."""
+    from urllib.parse import quote
+
+    url = str(request.base_url).rstrip("/") + path
+    token = _studio_token(request.app)
+    return f"{url}?token={quote(token, safe='')}" if token else url
+
+
 @router.post("/snapshot")
 def snapshot(body: SnapshotRequest, request: Request) -> dict[str, Any]:
     """Keep the session's latest composite; its URL and a QR code of it for a phone."""
@@ -372,9 +394,8 @@ def snapshot(body: SnapshotRequest, request: Request) -> dict[str, Any]:
         raise InputError("no picture yet: start the camera (or the sample) before a snapshot")
     sid = st.add_snapshot(image)
     path = f"/api/chromakey/snapshots/{sid}.jpg"
-    url = str(request.base_url).rstrip("/") + path
-    svg = _qr_svg(url)
-    return {"id": sid, "url": url, "path": path, "qr_svg": svg}
+    url = _snapshot_url(request, path)
+    return {"id": sid, "url": url, "path": path, "qr_svg": _qr_svg(url)}
 
 
 @router.post("/snapshot-image")
@@ -389,7 +410,7 @@ async def snapshot_image(request: Request) -> dict[str, Any]:
         raise InputError("the snapshot is empty; start the camera (or the sample) first")
     sid = st.add_snapshot(image)
     path = f"/api/chromakey/snapshots/{sid}.jpg"
-    url = str(request.base_url).rstrip("/") + path
+    url = _snapshot_url(request, path)
     return {"id": sid, "url": url, "path": path, "qr_svg": _qr_svg(url)}
 
 
