@@ -6,12 +6,17 @@ Rows (ratio > 1 means we are better):
 * finding the plane at 70°: ASIFT fallback vs plain SIFT (inliers, same run);
 * synthetic sequences (exact truth): corner error and success against occlusion, our tracker
   (LK flow + §3's restricted SIFT) vs per-frame full SIFT + FLANN + RANSAC in the same run;
+* box.mp4 (OpenCV's real-time pose sample, its own ORB model and mesh): the 3-D model tracker
+  (pose from every face, edges refined) vs the top-face homography ("before"), same run:
+  silhouette-to-edge distance (mean, p95, max over frames), model keypoint reprojection vs the
+  sample's own PnP pose;
 * speed at 320×240 and 640×480, tracker vs per-frame SIFT in the same run (goal ≥ 60 fps);
   OpenCV on its default thread count (2 on the 2-core machine the figures are for).
 
     uv run python benchmarks/ar.py            # table
     uv run python benchmarks/ar.py --json     # one JSON list of rows
     uv run python benchmarks/ar.py --quick    # tiny sizes (what the test runs)
+    uv run python benchmarks/ar.py --no-box   # without the box.mp4 rows (~4 min of CPU)
 """
 
 from __future__ import annotations
@@ -100,39 +105,51 @@ def graf_rows() -> list[dict]:
             False,
         )
     )
+    return out
+
+
+def box_rows(max_frames: int | None = None) -> list[dict]:
+    """box.mp4 (the OpenCV real-time-pose sample) before/after: the top face's homography (the
+    plane tracker, "before") vs the 3-D model tracker (all faces + edges, "after"), same run.
+    Silhouette = per-frame median distance of the reprojected box outline to image edges (grey
+    Canny as first measured, and edges in any colour channel); keypoints = the sample's own
+    accepted ORB matches reprojected with our pose vs with the sample's PnP pose."""
+    d = SHARED / "vision" / "opencv_samples"
+    if not (d / "box.mp4").is_file():
+        print("(../shared/data/vision absent: box rows skipped)", file=sys.stderr)
+        return []
     from cgvr.ar.boxcheck import box_consistency
 
-    rep = box_consistency(d)
-    out.append(
-        row(
-            "box.mp4: frames with the box's top face tracked",
-            "%",
-            100.0 * rep.tracked / rep.frames,
-            "all frames",
-            100.0,
-            False,
-        )
+    plane = box_consistency(d, max_frames=max_frames, method="plane")
+    model = box_consistency(d, max_frames=max_frames, method="model")
+    n = f"{model.frames} frames"
+    out = [
+        row(f"box.mp4 ({n}): frames tracked, 3-D model", "%",
+            100.0 * model.tracked / model.frames, "all frames", 100.0, False),
+        row("box.mp4: keypoints reprojected, 3-D model pose (median/frame)", "px",
+            model.keypoint_reprojection_px, "the sample's own PnP+RANSAC pose, same matches",
+            model.pnp_reprojection_px, True),
+        row("box.mp4: keypoints reprojected, 3-D model vs top-face plane", "px",
+            model.keypoint_reprojection_px, "before: top-face homography pose, same run",
+            plane.keypoint_reprojection_px, True),
+    ]  # fmt: skip
+    grey = (
+        (plane.mean_reprojection_px, model.mean_reprojection_px, "mean"),
+        (plane.silhouette_p95_px, model.silhouette_p95_px, "p95"),
+        (plane.silhouette_max_px, model.silhouette_max_px, "max"),
     )
-    out.append(
-        row(
-            "box.mp4: model keypoints reprojected with our pose (median/frame)",
-            "px",
-            rep.keypoint_reprojection_px,
-            "the sample's own PnP+RANSAC pose, same matches",
-            rep.pnp_reprojection_px,
-            True,
-        )
-    )
-    out.append(
-        row(
-            "box.mp4: reprojected 3-D box silhouette to image edges",
-            "px",
-            rep.mean_reprojection_px,
-            "our 2 px target (no published figure)",
-            2.0,
-            True,
-        )
-    )
+    for before, after, what in grey:
+        out.append(row(f"box.mp4: silhouette to grey edges, {what} over frames", "px", after,
+                       "before: top-face homography pose, same run", before, True))  # fmt: skip
+    for before, after, what in zip(
+        plane.color_stats, model.color_stats, ("mean", "p95", "max"), strict=True
+    ):
+        out.append(row(f"box.mp4: silhouette to colour edges, {what} over frames", "px", after,
+                       "before: top-face homography pose, same run", before, True))  # fmt: skip
+    fps_m = model.frames / model.tracking_s if model.tracking_s else 0.0
+    fps_p = plane.frames / plane.tracking_s if plane.tracking_s else 0.0
+    out.append(row("box.mp4 640×480: speed of the 3-D model tracker", "fps", fps_m,
+                   "the plane tracker, same run", fps_p, False))  # fmt: skip
     return out
 
 
@@ -225,8 +242,10 @@ def occlusion_rows(n: int) -> list[dict]:
     return out
 
 
-def run(quick: bool = False) -> list[dict]:
+def run(quick: bool = False, box_frames: int | None = None, box: bool = True) -> list[dict]:
     rows = graf_rows() if not quick else []
+    if box:
+        rows += box_rows(2 if quick else box_frames)
     if quick:
         rows += sequence_rows(4, [(320, 240)])
     else:
@@ -252,8 +271,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--json", action="store_true", help="print the rows as one JSON list")
     p.add_argument("--quick", action="store_true", help="tiny sizes (seconds)")
+    p.add_argument(
+        "--box-frames", type=int, default=0, help="box.mp4 rows on the first N frames (0: all 455)"
+    )
+    p.add_argument("--no-box", action="store_true", help="leave out the box.mp4 rows (~4 min CPU)")
     args = p.parse_args(argv)
-    rows = run(args.quick)
+    rows = run(args.quick, args.box_frames or None, not args.no_box)
+    load = os.getloadavg()[0]
+    print(f"(1-minute load average at the end: {load:.2f})", file=sys.stderr)
     if args.json:
         print(json.dumps(rows, indent=2))
     else:

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import tempfile
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -130,3 +132,25 @@ def test_live_over_http_when_there_is_no_websocket(client, files):
     assert client.delete(f"/api/ar/live/{sid}").json()["ended"]
     gone = client.post(f"/api/ar/live/{sid}/frame", content=files["frame"])
     assert gone.status_code == 404 and "ended" in gone.json()["error"]
+
+
+def test_uploaded_mesh_for_the_live_view(client):
+    """The live view gets the mesh fitted exactly as the video job fits it; bad asks are 4xx."""
+    from cgvr.ar.render import make_object
+
+    obj = b"v 0 0 0\nv 2 0 0\nv 0 0 2\nv 0 3 0\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n"
+    up = _upload(client, "object", "tet.obj", obj).json()
+    assert up["triangles"] == 4
+    r = client.get(f"/api/ar/object/{up['upload']}/mesh", params={"size": 0.8})
+    assert r.status_code == 200, r.text
+    doc = r.json()
+    with tempfile.TemporaryDirectory() as d:
+        (Path(d) / "tet.obj").write_bytes(obj)
+        ref = make_object(str(Path(d) / "tet.obj"), size=0.8)
+    assert np.allclose(np.reshape(doc["positions"], (-1, 3)), ref.positions, atol=1e-5)
+    assert np.array_equal(np.reshape(doc["triangles"], (-1, 3)), ref.triangles)
+    assert len(doc["colors"]) == len(doc["positions"])
+    bad = client.get(f"/api/ar/object/{up['upload']}/mesh", params={"size": 0})
+    assert bad.status_code == 400 and "size" in bad.json()["error"]
+    gone = client.get("/api/ar/object/nosuchid/mesh")
+    assert 400 <= gone.status_code < 500 and gone.json()["error"]

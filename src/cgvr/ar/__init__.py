@@ -6,6 +6,9 @@ while tracking, §3) → pose from the homography and the intrinsics (IPPE) → 
 with a z-buffer. Beyond the paper: between detections the plane is tracked by aligning the
 reference itself to each frame (pyramidal Lucas–Kanade on locally normalized images, no
 drift), One-Euro pose filter, recovery, ASIFT fallback for steep views, several planes at once.
+With a registered 3-D model of a solid (descriptors on 3-D points, and its mesh),
+:class:`ModelTracker` takes the pose from every visible face (guided matching, PnP + RANSAC,
+LM) and refines it on the mesh's edges (:mod:`cgvr.ar.model`).
 """
 
 from cgvr.ar.align import Alignment, Template, align, local_normalize, make_template
@@ -18,6 +21,16 @@ from cgvr.ar.features import (
     build_reference,
     corner_error,
     find_plane,
+)
+from cgvr.ar.model import (
+    Model3D,
+    ModelTracker,
+    ModelTrackerConfig,
+    draw_model,
+    load_model,
+    refine_pose,
+    register_model,
+    save_model,
 )
 from cgvr.ar.pipeline import POSE_COLUMNS, PlaneTarget, poses_csv, track_frames
 from cgvr.ar.pose import (
@@ -39,6 +52,9 @@ __all__ = [
     "Detection",
     "DetectorConfig",
     "Intrinsics",
+    "Model3D",
+    "ModelTracker",
+    "ModelTrackerConfig",
     "PlaneTarget",
     "Pose",
     "PoseFilter",
@@ -55,7 +71,9 @@ __all__ = [
     "calibrate_from_frames",
     "corner_error",
     "cube",
+    "draw_model",
     "find_plane",
+    "load_model",
     "load_object",
     "local_normalize",
     "make_object",
@@ -64,7 +82,10 @@ __all__ = [
     "poses_csv",
     "poster",
     "project",
+    "refine_pose",
+    "register_model",
     "render_object",
+    "save_model",
     "synthetic_sequence",
     "tilted_view",
     "track_frames",

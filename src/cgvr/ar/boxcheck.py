@@ -19,7 +19,8 @@ Intrinsics are the sample's own (f = 55 mm, sensor 22.3 × 14.9 mm).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -104,7 +105,18 @@ def register_top_face(model: BoxModel) -> np.ndarray:
 
 
 def load_box_model(folder: str | Path, corners: tuple | None = None) -> BoxModel:
-    d = Path(folder)
+    """The sample's model, photo and registered top face (cached: parsing the 2 MB YAML and
+    registering the photo take seconds; the model is not to be modified)."""
+    key = (str(Path(folder).resolve()), None if corners is None else tuple(map(tuple, corners)))
+    if key not in _MODELS:
+        _MODELS[key] = _load_box_model(Path(folder), corners)
+    return _MODELS[key]
+
+
+_MODELS: dict[tuple, BoxModel] = {}
+
+
+def _load_box_model(d: Path, corners: tuple | None) -> BoxModel:
     fs = cv2.FileStorage(str(d / "cookies_ORB.yml"), cv2.FILE_STORAGE_READ)
     pts = fs.getNode("points_3d").mat().reshape(-1, 3).astype(np.float64)
     node = fs.getNode("keypoints")
@@ -135,47 +147,132 @@ class BoxReport:
     keypoint_reprojection_px: float  # mean over frames of those medians
     pnp_reprojection_px: float  # the same keypoints under the sample's own PnP pose
     keypoint_matches: int  # accepted model keypoint matches, all frames together
+    method: str = "plane"  # "plane": the top face's homography; "model": the 3-D model tracker
+    #: the same silhouette distance to edges found in any colour channel (B, G, R) or grey: the
+    #: yellow box on the white table is hardly an edge in grey, so grey Canny misses parts of
+    #: its outline and measures to texture edges inside (too high, whatever the pose)
+    per_frame_median_color_px: list[float] = field(default_factory=list)
+    tracking_s: float = 0.0  # time spent in the tracker (not the measurement), all frames
+
+    @property
+    def silhouette_p95_px(self) -> float:
+        m = self.per_frame_median_px
+        return float(np.percentile(m, 95)) if m else float("nan")
+
+    @property
+    def silhouette_max_px(self) -> float:
+        m = self.per_frame_median_px
+        return float(np.max(m)) if m else float("nan")
+
+    @property
+    def color_stats(self) -> tuple[float, float, float]:
+        """Mean, p95 and max of :attr:`per_frame_median_color_px`."""
+        m = self.per_frame_median_color_px
+        if not m:
+            return (float("nan"),) * 3
+        return float(np.mean(m)), float(np.percentile(m, 95)), float(np.max(m))
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "frames": self.frames,
+            "tracked": self.tracked,
+            "silhouette_mean_px": self.mean_reprojection_px,
+            "silhouette_p95_px": self.silhouette_p95_px,
+            "silhouette_max_px": self.silhouette_max_px,
+            "silhouette_color_mean_px": self.color_stats[0],
+            "silhouette_color_p95_px": self.color_stats[1],
+            "silhouette_color_max_px": self.color_stats[2],
+            "keypoint_reprojection_px": self.keypoint_reprojection_px,
+            "sample_pnp_reprojection_px": self.pnp_reprojection_px,
+            "keypoint_matches": self.keypoint_matches,
+            "tracking_fps": self.frames / self.tracking_s if self.tracking_s > 0 else None,
+        }
+
+
+def box_mesh() -> tuple[np.ndarray, np.ndarray]:
+    """The sample's box (``box.ply``: 18.9 × 25.8 × 7.5 cm, 8 vertices, 12 triangles)."""
+    v = np.array([[x, y, z] for x in (0, BOX[0]) for y in (0, BOX[1]) for z in (0, BOX[2])])
+    quads = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
+    tri = [(a, b, c) for a, b, c, d in quads] + [(a, c, d) for a, b, c, d in quads]
+    return v.astype(np.float64), np.array(tri, np.int64)
+
+
+def _plane_poses(folder: Path, model: BoxModel, intr: Intrinsics, config, fps: float):
+    """Per frame: the pose from the top face's homography (IPPE), or None (the old path)."""
+    corners = np.array([[0, 0], [BOX[0], 0], [BOX[0], BOX[1]], [0, BOX[1]]], float)
+    quad = cv2.perspectiveTransform(corners[None], model.top_to_photo)[0]
+    tracker = Tracker(model.photo, quad, intr, config or TrackerConfig(filter_pose=False), fps=fps)
+    obj3 = np.column_stack([corners, np.full(4, BOX[2])])
+
+    def pose_of(frame: np.ndarray) -> Pose | None:
+        r = tracker.update(frame)
+        if not r.tracked or r.H is None:
+            return None
+        img_corners = cv2.perspectiveTransform(corners[None], r.H @ model.top_to_photo)[0]
+        ok, rvec, tvec = cv2.solvePnP(obj3, img_corners, intr.K, None, flags=cv2.SOLVEPNP_IPPE)
+        return Pose(rvec.ravel(), tvec.ravel()) if ok else None
+
+    return pose_of
+
+
+def _model_poses(folder: Path, model: BoxModel, intr: Intrinsics, config, fps: float):
+    """Per frame: the pose of the 3-D model tracker (all faces + edges), or None."""
+    from cgvr.ar.model import Model3D, ModelTracker, load_mesh
+
+    v, t = load_mesh(folder / "box.ply") if (folder / "box.ply").is_file() else box_mesh()
+    m3 = Model3D(model.points, model.descriptors, v, t, name="cookies_ORB.yml")
+    tracker = ModelTracker(m3, intr, config, fps=fps)
+
+    def pose_of(frame: np.ndarray) -> Pose | None:
+        r = tracker.update(frame)
+        return r.pose if r.tracked else None
+
+    return pose_of
 
 
 def box_consistency(
     folder: str | Path,
     *,
     max_frames: int | None = None,
-    config: TrackerConfig | None = None,
+    config: object | None = None,
     keep_frames: list[np.ndarray] | None = None,
     corners_in_photo: tuple | None = None,
+    method: str = "plane",
 ) -> BoxReport:
-    """Track the top face through box.mp4; per tracked frame, the median distance (px) from the
-    reprojected box silhouette (all 8 model corners through our pose) to the nearest image edge.
-    """
+    """Track the box through box.mp4 — ``method`` "plane": the top face as the user's plane,
+    pose from its homography; "model": :class:`cgvr.ar.model.ModelTracker` with the sample's
+    model and mesh — and per tracked frame measure the median distance (px) from the
+    reprojected box silhouette (all 8 model corners through our pose) to the nearest image
+    edge, and the model keypoints' reprojection under our pose and the sample's."""
     model = load_box_model(folder, corners_in_photo)
     corners = np.array([[0, 0], [BOX[0], 0], [BOX[0], BOX[1]], [0, BOX[1]]], float)
-    quad = cv2.perspectiveTransform(corners[None], model.top_to_photo)[0]
     cap, info = open_video(Path(folder) / "box.mp4")
     intr = sample_intrinsics(info.width, info.height)
-    tracker = Tracker(
-        model.photo, quad, intr, config or TrackerConfig(filter_pose=False), fps=info.fps
-    )
-    obj3 = np.column_stack([corners, np.full(4, BOX[2])])
+    if method == "plane":
+        pose_of = _plane_poses(Path(folder), model, intr, config, info.fps)
+    elif method == "model":
+        pose_of = _model_poses(Path(folder), model, intr, config, info.fps)
+    else:
+        raise ValueError(f"method is 'plane' or 'model', not {method!r}")
     orb = cv2.ORB_create(nfeatures=2000)
     bf = cv2.BFMatcher(cv2.NORM_HAMMING)
     kp_medians: list[float] = []
     pnp_medians: list[float] = []
     kp_total = 0
     medians: list[float] = []
+    medians_c: list[float] = []
     n = tracked = 0
+    spent = 0.0
     try:
         for frame in frames_of(cap, max_frames):
             n += 1
-            r = tracker.update(frame)
-            if not r.tracked or r.H is None:
+            t0 = time.perf_counter()
+            pose = pose_of(frame)
+            spent += time.perf_counter() - t0
+            if pose is None:
                 continue
             tracked += 1
-            img_corners = cv2.perspectiveTransform(corners[None], r.H @ model.top_to_photo)[0]
-            ok, rvec, tvec = cv2.solvePnP(obj3, img_corners, intr.K, None, flags=cv2.SOLVEPNP_IPPE)
-            if not ok:
-                continue
-            pose = Pose(rvec.ravel(), tvec.ravel())
             gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
             img, obj = _orb_model_matches(orb, bf, gray, model)
             sol = _pnp(img, obj, intr)
@@ -212,6 +309,12 @@ def box_consistency(
                 continue
             s = np.round(samples[inside]).astype(int)
             medians.append(float(np.median(dist[s[:, 1], s[:, 0]])))
+            blurred = cv2.GaussianBlur(frame, (5, 5), 1.2)
+            edges_c = edges.copy()
+            for c in range(3):
+                edges_c |= cv2.Canny(blurred[:, :, c], 40, 120)
+            dist_c = cv2.distanceTransform(255 - edges_c, cv2.DIST_L2, 5)
+            medians_c.append(float(np.median(dist_c[s[:, 1], s[:, 0]])))
             if keep_frames is not None and len(keep_frames) < 4 and n % 40 == 1:
                 shown = frame.copy()
                 cv2.polylines(shown, [np.round(hull).astype(np.int32)], True, (0, 255, 255), 2)
@@ -227,6 +330,9 @@ def box_consistency(
         float(np.mean(kp_medians)) if kp_medians else float("nan"),
         float(np.mean(pnp_medians)) if pnp_medians else float("nan"),
         kp_total,
+        method,
+        medians_c,
+        spent,
     )
 
 
@@ -234,6 +340,7 @@ __all__ = [
     "BoxModel",
     "BoxReport",
     "box_consistency",
+    "box_mesh",
     "load_box_model",
     "register_top_face",
     "sample_intrinsics",

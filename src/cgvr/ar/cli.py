@@ -336,6 +336,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("folder")
     p.add_argument("--frames", type=int, default=120, help="frames of video")
+    from cgvr.ar.model_cli import register_model_commands
+
+    register_model_commands(g)  # track-model: a 3-D object with its registered model
     _ = np
 
 

@@ -6,9 +6,10 @@ Several reference planes can be tracked at once, each with its own object (beyon
 from __future__ import annotations
 
 import io
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -44,12 +45,15 @@ POSE_COLUMNS = [
 
 @dataclass
 class PlaneTarget:
-    """One plane to track and the object to put on it."""
+    """One plane (or, with a :class:`cgvr.ar.model.ModelTracker`, one 3-D object) to track and
+    the object to put on it. ``overlay(frame, result, intrinsics)`` draws instead of the
+    outline (the model tracker's wireframe)."""
 
-    tracker: Tracker
+    tracker: Tracker | Any
     obj: ArObject | None
     results: list[TrackResult] = field(default_factory=list)
     color: tuple[int, int, int] = (0, 255, 0)
+    overlay: Callable[[np.ndarray, TrackResult, Intrinsics], np.ndarray] | None = None
 
 
 def annotate(
@@ -63,7 +67,11 @@ def annotate(
     for target, r in zip(targets, results, strict=True):
         if not r.tracked or r.outline is None:
             continue
-        out = draw_outline(out.copy() if out is frame else out, r.outline, target.color)
+        out = out.copy() if out is frame else out
+        if target.overlay is not None:
+            out = target.overlay(out, r, intrinsics)
+        else:
+            out = draw_outline(out, r.outline, target.color)
         if target.obj is not None and r.pose is not None:
             out = render_object(out, target.obj, r.pose, intrinsics)
     return out

@@ -188,12 +188,16 @@ def tilted_view(
 
 
 __all__ = [
+    "BOX_QUADS",
     "SyntheticFrame",
     "background",
+    "box_triangles",
+    "box_vertices",
     "homography_for_pose",
     "look_at_pose",
     "poster",
     "synthetic_sequence",
+    "textured_box_view",
     "tilted_view",
 ]
 
@@ -264,3 +268,61 @@ def write_sample(
         "truth": str(out / "truth.csv"),
         "frames": frames,
     }
+
+
+#: A box's faces as corner quads over its vertices (index = 4·x + 2·y + z, each 0 or 1).
+BOX_QUADS = ((0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5))
+
+
+def box_vertices(size: tuple[float, float, float]) -> np.ndarray:
+    """The 8 corners of an axis-aligned box from the origin (index = 4·x + 2·y + z)."""
+    a, b, c = size
+    return np.array([[x, y, z] for x in (0, a) for y in (0, b) for z in (0, c)], np.float64)
+
+
+def box_triangles() -> np.ndarray:
+    """The box's 12 triangles (two per face of :data:`BOX_QUADS`)."""
+    tris = [(q[0], q[1], q[2]) for q in BOX_QUADS] + [(q[0], q[2], q[3]) for q in BOX_QUADS]
+    return np.array(tris, np.int64)
+
+
+def textured_box_view(
+    size: tuple[float, float, float],
+    rvec: np.ndarray,
+    tvec: np.ndarray,
+    intrinsics: Intrinsics,
+    *,
+    textures: list[np.ndarray] | None = None,
+    seed: int = 11,
+) -> np.ndarray:
+    """A textured box (a generated poster on each face) seen by the camera at (rvec, tvec):
+    exact truth for the 3-D model tracker. Only faces turned to the camera are drawn (a box is
+    convex, so they do not overlap)."""
+    K = intrinsics.K
+    w, h = intrinsics.width, intrinsics.height
+    V = box_vertices(size)
+    R = cv2.Rodrigues(np.asarray(rvec, np.float64).reshape(3, 1))[0]
+    t = np.asarray(tvec, np.float64).ravel()
+    cam = V @ R.T + t
+    pix = cv2.projectPoints(V, rvec, tvec, K, None)[0].reshape(-1, 2)
+    centre = cam.mean(axis=0)
+    out = background(w, h, seed=seed + 100)
+    texs = textures or [poster(320, 240, seed=seed + k) for k in range(6)]
+    for k, q in enumerate(BOX_QUADS):
+        fc = cam[list(q)].mean(axis=0)
+        n = np.cross(cam[q[1]] - cam[q[0]], cam[q[2]] - cam[q[0]])
+        if n @ (fc - centre) < 0:
+            n = -n
+        if n @ (-fc) <= 0:
+            continue  # turned away
+        tex = texs[k % len(texs)]
+        th, tw = tex.shape[:2]
+        # texel areas: the texture's outer edges (not its outer texel centres) on the corners
+        src = np.array(
+            [[-0.5, -0.5], [tw - 0.5, -0.5], [tw - 0.5, th - 0.5], [-0.5, th - 0.5]], np.float32
+        )
+        Hf = cv2.getPerspectiveTransform(src, pix[list(q)].astype(np.float32))
+        warped = cv2.warpPerspective(tex, Hf, (w, h), flags=cv2.INTER_LINEAR)
+        mask = cv2.warpPerspective(np.full((th, tw), 255, np.uint8), Hf, (w, h))
+        out[mask > 127] = warped[mask > 127]
+    return out

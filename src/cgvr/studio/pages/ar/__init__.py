@@ -141,6 +141,33 @@ async def upload_object(file: UploadFile, uploads: Uploads) -> dict[str, Any]:
     }
 
 
+#: The live view draws an uploaded mesh in the browser up to this many triangles.
+MAX_LIVE_TRIANGLES = 200_000
+
+
+@router.get("/object/{upload_id}/mesh")
+def object_mesh(upload_id: str, uploads: Uploads, size: float = 0.5) -> dict[str, Any]:
+    """The uploaded mesh fitted on the plane exactly as the video job draws it (footprint
+    ``size`` plane widths, base on the plane), for the live view to draw itself: flat lists of
+    positions (x, y, z plane units), triangles (vertex indices) and colours (RGB in [0, 1])."""
+    if not (0 < size <= 5):
+        raise InputError("size is the object's footprint in plane widths, above 0 and up to 5")
+    up = uploads.get(upload_id, kinds=OBJECT_KINDS)
+    obj = make_object(str(up.path), size=size)
+    if len(obj.triangles) > MAX_LIVE_TRIANGLES:
+        raise InputError(
+            f"the mesh has {len(obj.triangles)} triangles; the live view draws up to "
+            f"{MAX_LIVE_TRIANGLES} (the tracking job draws any size): simplify it first"
+        )
+    return {
+        "name": obj.name,
+        "size": size,
+        "positions": np.round(obj.positions, 6).ravel().tolist(),
+        "triangles": obj.triangles.ravel().tolist(),
+        "colors": np.round(np.clip(obj.colors, 0, 1), 4).ravel().tolist(),
+    }
+
+
 def _sample_files() -> dict[str, bytes]:
     with _sample_lock:
         if not _sample_cache:

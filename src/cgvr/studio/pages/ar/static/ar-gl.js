@@ -102,6 +102,26 @@ function axesMesh(size) {
   return { data: new Float32Array(data), mode: "lines", lit: 0 };
 }
 
+/** An uploaded mesh as the server fitted it (GET /api/ar/object/{id}/mesh): flat-shaded
+ * triangles, each with its face normal, as the CPU renderer of the video output draws it. */
+export function meshFromObject(obj) {
+  const P = obj.positions, T = obj.triangles, C = obj.colors;
+  const data = new Float32Array((T.length / 3) * 27);
+  let o = 0;
+  for (let t = 0; t < T.length; t += 3) {
+    const a = T[t] * 3, b = T[t + 1] * 3, c = T[t + 2] * 3;
+    const e1 = [P[b] - P[a], P[b + 1] - P[a + 1], P[b + 2] - P[a + 2]];
+    const e2 = [P[c] - P[a], P[c + 1] - P[a + 1], P[c + 2] - P[a + 2]];
+    const n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+    const len = Math.hypot(n[0], n[1], n[2]) || 1;
+    for (const v of [a, b, c]) {
+      data.set([P[v], P[v + 1], P[v + 2], n[0] / len, n[1] / len, n[2] / len, C[v], C[v + 1], C[v + 2]], o);
+      o += 9;
+    }
+  }
+  return { data, mode: "triangles", lit: 1 };
+}
+
 function compile(gl, type, source) {
   const sh = gl.createShader(type);
   gl.shaderSource(sh, source);
@@ -138,8 +158,9 @@ export function createOverlay(canvas) {
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
   }
 
-  /** Draw `kind` ("cube" | "axes") of `size` plane widths with the server's answer. */
-  function draw(kind, size, answer, width, height) {
+  /** Draw `kind` ("cube" | "axes" | "mesh") of `size` plane widths with the server's answer;
+   * for "mesh", `object` is the fitted mesh the server sent (see meshFromObject). */
+  function draw(kind, size, answer, width, height, object = null) {
     if (canvas.width !== width || canvas.height !== height) {
       canvas.width = width;
       canvas.height = height;
@@ -149,9 +170,11 @@ export function createOverlay(canvas) {
       delete canvas.dataset.pose;
       return;
     }
-    const key = `${kind}:${size}`;
+    if (kind === "mesh" && !object) kind = "cube";
+    const key = kind === "mesh" ? `mesh:${object.id}:${object.size}` : `${kind}:${size}`;
     if (key !== meshKey) {
-      mesh = kind === "axes" ? axesMesh(size) : cubeMesh(size);
+      if (kind === "mesh") mesh = meshFromObject(object);
+      else mesh = kind === "axes" ? axesMesh(size) : cubeMesh(size);
       meshKey = key;
       gl.bindBuffer(gl.ARRAY_BUFFER, vbo);
       gl.bufferData(gl.ARRAY_BUFFER, mesh.data, gl.STATIC_DRAW);
@@ -165,7 +188,8 @@ export function createOverlay(canvas) {
     gl.drawArrays(mesh.mode === "lines" ? gl.LINES : gl.TRIANGLES, 0, mesh.data.length / 9);
     // what was drawn, for a test to project itself and compare with the pixels
     canvas.dataset.pose = JSON.stringify({ kind, size, rvec: answer.rvec, tvec: answer.tvec,
-      K: answer.K, width, height, frame: answer.frame });
+      K: answer.K, width, height, frame: answer.frame,
+      triangles: mesh.mode === "triangles" ? mesh.data.length / 27 : 0 });
   }
 
   return { draw, clear, gl };

@@ -38,9 +38,9 @@ function cubeFaces(size) {
   return { v, faces };
 }
 
-/** 2-D fallback where the browser has no WebGL2: the cube (painter's algorithm, head-light
- * shading) or the axes with pose + K. */
-function drawObject(ctx, kind, size, answer, scale) {
+/** 2-D fallback where the browser has no WebGL2: the cube or the uploaded mesh (painter's
+ * algorithm, head-light shading) or the axes with pose + K. */
+function drawObject(ctx, kind, size, answer, scale, object = null) {
   if (!answer.rvec || kind === "none") return;
   const R = rodrigues(answer.rvec), t = answer.tvec, K = answer.K;
   const cam = (p) => [R[0] * p[0] + R[1] * p[1] + R[2] * p[2] + t[0],
@@ -58,16 +58,16 @@ function drawObject(ctx, kind, size, answer, scale) {
     }
     return;
   }
-  const { v, faces } = cubeFaces(size);
+  const { v, faces } = kind === "mesh" && object ? meshFaces(object) : cubeFaces(size);
   const cv = v.map(cam);
   if (cv.some((c) => c[2] <= 0)) return;
   const pv = cv.map(proj);
   const order = faces.map((f) => {
     const cs = f[0].map((i) => cv[i]);
-    const depth = cs.reduce((a, c) => a + c[2], 0) / 4;
+    const depth = cs.reduce((a, c) => a + c[2], 0) / cs.length;
     const e1 = cs[1].map((x, k) => x - cs[0][k]), e2 = cs[2].map((x, k) => x - cs[0][k]);
     const n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
-    const ctr = [0, 1, 2].map((k) => cs.reduce((a, c) => a + c[k], 0) / 4);
+    const ctr = [0, 1, 2].map((k) => cs.reduce((a, c) => a + c[k], 0) / cs.length);
     const lam = Math.abs(n[0] * ctr[0] + n[1] * ctr[1] + n[2] * ctr[2]) /
       (Math.hypot(...n) * Math.hypot(...ctr) || 1);
     return { f, depth, k: 0.35 + 0.65 * lam };
@@ -80,6 +80,20 @@ function drawObject(ctx, kind, size, answer, scale) {
     ctx.closePath();
     ctx.fill();
   }
+}
+
+/** The fitted mesh the server sent as painter's-algorithm faces (triangles, 0–255 colours). */
+function meshFaces(object) {
+  const P = object.positions, T = object.triangles, C = object.colors;
+  const v = [];
+  for (let i = 0; i < P.length; i += 3) v.push([P[i], P[i + 1], P[i + 2]]);
+  const faces = [];
+  for (let t = 0; t < T.length; t += 3) {
+    const idx = [T[t], T[t + 1], T[t + 2]];
+    const col = [0, 1, 2].map((k) => (255 * idx.reduce((a, i) => a + C[3 * i + k], 0)) / 3);
+    faces.push([idx, col]);
+  }
+  return { v, faces };
 }
 
 // -- 1. reference and region ----------------------------------------------------------------
@@ -213,7 +227,11 @@ $("ar-object-form").append(uploadForm({
   id: "ar-object-file",
   submitLabel: "Upload mesh",
   errorBox: $("ar-video-error"),
-  onResult: (info) => { state.object = info.upload; updateButtons(); },
+  onResult: (info) => {
+    state.object = info.upload;
+    $("ar-object-form").dataset.triangles = String(info.triangles);
+    updateButtons();
+  },
 }));
 $("ar-object").addEventListener("change", () => {
   $("ar-object-form").hidden = $("ar-object").value !== "upload";
@@ -318,7 +336,7 @@ $("ar-sample").addEventListener("click", async () => {
 
 // -- 3. live --------------------------------------------------------------------------------
 
-const live = { transport: null, stream: null, running: false, frames: 0 };
+const live = { transport: null, stream: null, running: false, frames: 0, mesh: null };
 let overlay; // the WebGL2 object renderer (null: no WebGL2 here, drawn in 2-D)
 
 function stopLive(message = "stopped") {
@@ -386,6 +404,19 @@ async function startLive(source) {
     $("ar-live-gl").dataset.renderer = overlay ? "webgl2" : "2d";
   }
   overlay?.clear();
+  // an uploaded mesh is drawn live as the video job draws it: fetch it fitted on the plane
+  live.mesh = null;
+  if ($("ar-object").value === "upload" && state.object) {
+    const size = Number($("ar-size").value) || 0.5;
+    try {
+      const obj = await getJSON(`/api/ar/object/${encodeURIComponent(state.object)}/mesh?size=${size}`,
+        { errorBox });
+      live.mesh = { ...obj, id: state.object };
+    } catch {
+      stopLive("not running");
+      return;
+    }
+  }
   const grab = document.createElement("canvas");
   let sent = null;
   let t0 = performance.now();
@@ -443,10 +474,16 @@ async function startLive(source) {
         ctx.stroke();
       }
       const choice = $("ar-object").value;
-      const kind = choice === "axes" || choice === "none" ? choice : "cube";
+      let kind = choice === "axes" || choice === "none" ? choice : "cube";
+      if (choice === "upload" && live.mesh) kind = "mesh";
       const size = Number($("ar-size").value) || 0.5;
-      if (overlay) overlay.draw(kind, size, answer, sent.width, sent.height);
-      else if (answer.tracked) drawObject(ctx, kind, size, answer, 1);
+      if (overlay) overlay.draw(kind, size, answer, sent.width, sent.height, live.mesh);
+      else if (answer.tracked) {
+        drawObject(ctx, kind, size, answer, 1, live.mesh);
+        // what the 2-D fallback drew, for a test to project itself and compare with the pixels
+        canvas.dataset.pose = JSON.stringify({ kind, size, rvec: answer.rvec, tvec: answer.tvec,
+          K: answer.K, width: sent.width, height: sent.height, frame: answer.frame });
+      }
     }
     liveStatus(answer, rate);
     requestAnimationFrame(sendFrame);
