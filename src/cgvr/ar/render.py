@@ -12,12 +12,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
-import numba
 import numpy as np
 
 from cgvr.ar.pose import Intrinsics, Pose, project
 from cgvr.core.errors import InputError
 from cgvr.core.mesh import Mesh
+from cgvr.core.raster import rasterize
 
 
 @dataclass
@@ -146,43 +146,6 @@ def _glb_world_meshes(doc: object) -> list[Mesh]:
     return placed
 
 
-@numba.njit(cache=True)
-def _raster(img, zbuf, sx, sy, sz, shade, tris):  # pragma: no cover - compiled
-    """Fill triangles with per-vertex colours, nearest depth wins (1/z interpolated)."""
-    h, w = zbuf.shape
-    for t in range(tris.shape[0]):
-        a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
-        if sz[a] <= 0 or sz[b] <= 0 or sz[c] <= 0:
-            continue  # behind the near plane: skipped
-        x0, y0, x1, y1, x2, y2 = sx[a], sy[a], sx[b], sy[b], sx[c], sy[c]
-        area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-        if abs(area) < 1e-12:
-            continue
-        minx = max(int(np.floor(min(x0, x1, x2))), 0)
-        maxx = min(int(np.ceil(max(x0, x1, x2))), w - 1)
-        miny = max(int(np.floor(min(y0, y1, y2))), 0)
-        maxy = min(int(np.ceil(max(y0, y1, y2))), h - 1)
-        iz0, iz1, iz2 = 1.0 / sz[a], 1.0 / sz[b], 1.0 / sz[c]
-        for py in range(miny, maxy + 1):
-            fy = py + 0.5
-            for px in range(minx, maxx + 1):
-                fx = px + 0.5
-                w0 = ((x1 - fx) * (y2 - fy) - (x2 - fx) * (y1 - fy)) / area
-                w1 = ((x2 - fx) * (y0 - fy) - (x0 - fx) * (y2 - fy)) / area
-                w2 = 1.0 - w0 - w1
-                if w0 < 0 or w1 < 0 or w2 < 0:
-                    continue
-                iz = w0 * iz0 + w1 * iz1 + w2 * iz2
-                if iz <= zbuf[py, px]:
-                    continue
-                zbuf[py, px] = iz
-                for ch in range(3):
-                    v = (
-                        w0 * shade[a, ch] * iz0 + w1 * shade[b, ch] * iz1 + w2 * shade[c, ch] * iz2
-                    ) / iz
-                    img[py, px, ch] = min(255.0, max(0.0, v * 255.0))
-
-
 def render_object(
     frame: np.ndarray,
     obj: ArObject,
@@ -220,16 +183,13 @@ def render_object(
     # flat shading: unshare vertices so each triangle carries its own light
     flat_idx = tri.reshape(-1)
     shade = (obj.colors[flat_idx] * np.repeat(k, 3)[:, None])[:, ::-1].copy()  # RGB → BGR
-    sx = pix[flat_idx, 0].astype(np.float64)
-    sy = pix[flat_idx, 1].astype(np.float64)
-    sz = cam[flat_idx, 2].astype(np.float64)
+    xy = pix[flat_idx].astype(np.float64)
+    z = cam[flat_idx, 2]
     tris = np.arange(len(flat_idx), dtype=np.int64).reshape(-1, 3)
-    img = out.astype(np.float64)
-    zbuf = np.zeros(out.shape[:2], np.float64)
-    _raster(img, zbuf, sx, sy, sz, shade.astype(np.float64), tris)
-    drawn = zbuf > 0
-    out[drawn] = img[drawn].astype(np.uint8)
-    return out
+    tris = tris[(z[tris] > 0).all(axis=1)]  # behind the camera: skipped
+    # 1/z is linear in screen space, so -1/z is an exact depth for the z-buffer
+    depth = -1.0 / np.where(z > 0, z, 1.0)
+    return rasterize(xy, depth, np.clip(shade, 0.0, 1.0), tris, out / 255.0, supersample=1)
 
 
 def draw_outline(
