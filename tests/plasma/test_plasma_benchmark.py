@@ -37,5 +37,5 @@ def test_benchmark_rows(capsys) -> None:
         ("anchor", "anchor_value", "figure", "ours", "ratio", "unit")
     }
     assert rows[0]["anchor_value"] == 0.00348
-    assert len(rows) == 2 + 4
+    assert len(rows) == 3 + 5
     assert all(r["ratio"] > 0 for r in rows)

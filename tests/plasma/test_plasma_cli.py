@@ -124,6 +124,13 @@ def test_bench_json() -> None:
             "diverged at step",
         ),
         (["bench", "--sizes", "a,b"], "integers"),
+        (["run", "--n", "100", "--box", "1,1,1", "--cutoff", "0.6"], "half the periodic box"),
+        (["run", "--n", "100", "--box", "1,1"], "three box lengths"),
+        (["run", "--n", "100", "--box", "a,b,c"], "three box lengths"),
+        (["run", "--n", "100", "--box", "1,-1,1"], "positive"),
+        (["run", "--n", "100", "--skin", "-1"], "skin"),
+        (["run", "--n", "100", "--algorithm", "magic"], "invalid choice"),
+        (["run", "--n", "100", "--box", "2,2,2", "--device", "cuda"], "CPU only"),
     ],
 )
 def test_bad_input_exits_2(
@@ -132,7 +139,7 @@ def test_bad_input_exits_2(
     from cgvr.cli import main
     from cgvr.plasma.pipeline import cuda_present
 
-    if message == "no CUDA GPU" and cuda_present():
+    if message in ("no CUDA GPU",) and cuda_present():
         pytest.skip("a GPU is present: --device cuda is valid here")
     monkeypatch.chdir(tmp_path)
     try:
@@ -161,3 +168,26 @@ def test_bad_input_in_a_real_process(tmp_path: Path) -> None:
 def test_help_has_examples() -> None:
     r = cgvr("run", "--help")
     assert r.returncode == 0 and "examples:" in r.stdout and "--render" in r.stdout
+
+
+def test_periodic_box_and_algorithm1_runs(tmp_path: Path) -> None:
+    states = tmp_path / "box.npz"
+    r = cgvr(
+        "run", "--n", "600", "--steps", "20", "--box", "2,2,3", "--cutoff", "0.3",
+        "--skin", "0.05", "--render", "sphere", "-o", str(tmp_path / "box.png"),
+        "--size", "96x64", "--state-out", str(states), "--state-every", "10", "--json",
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["algorithm"] == "nlist" and doc["device"] == "cpu" and doc["mean_neighbours"] > 0
+    z = np.load(states)
+    assert z["positions"].shape == (3, 600, 3)
+    assert list(z["param_box"]) == [2.0, 2.0, 3.0]
+    # rows stay in the original particle order (charges never reshuffle between snapshots)
+    assert z["charges"].shape == (600,)
+    assert np.abs(z["positions"][1] - z["positions"][0]).max() < 0.5
+    img = np.asarray(Image.open(tmp_path / "box.png"))
+    assert img.shape == (64, 96, 3) and img.max() > 0
+    r = cgvr("run", "--n", "400", "--steps", "5", "--algorithm", "cells", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["algorithm"] == "cells"

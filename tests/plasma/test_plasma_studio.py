@@ -19,7 +19,9 @@ def client():
 
 def test_live_frames_and_stats(client: TestClient) -> None:
     with client.websocket_connect("/api/plasma/live?n=500&seed=2") as ws:
-        assert json.loads(ws.receive_text()) == {"ready": True, "n": 500}
+        assert json.loads(ws.receive_text()) in [
+            {"ready": True, "n": 500, "device": d} for d in ("cpu", "cuda")
+        ]
         steps = []
         for _ in range(3):
             ws.send_text("frame")

@@ -34,6 +34,31 @@ def _sizes(text: str) -> list[int]:
     return values
 
 
+def _box(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.replace("x", ",").split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected three box lengths such as 32,32,64, got {text!r}"
+        ) from None
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(
+            f"expected three box lengths such as 32,32,64, got {text!r}"
+        )
+    return values  # type: ignore[return-value]
+
+
+def _add_algorithm(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--algorithm",
+        default="nlist",
+        choices=("nlist", "cells"),
+        help="CPU force path: nlist = Verlet neighbour list with a skin, rebuilt when a particle "
+        "has moved skin/2 (fast, default); cells = Algorithm 1 as in the paper (hash, sort, cell "
+        "table every step). CUDA always runs Algorithm 1",
+    )
+
+
 def _add_params(p: argparse.ArgumentParser) -> None:
     from cgvr.plasma.sim import PlasmaParams
 
@@ -64,10 +89,28 @@ def _add_params(p: argparse.ArgumentParser) -> None:
         "--temperature", type=float, default=d.temperature, help="initial kT of the velocities"
     )
     p.add_argument(
+        "--box",
+        type=_box,
+        help="periodic box LX,LY,LZ instead of the spherical container (minimum-image forces; "
+        "the cutoff must be below half the shortest side)",
+    )
+    p.add_argument(
+        "--skin",
+        type=float,
+        help="Verlet skin of the neighbour list (default 15%% of the cutoff)",
+    )
+    p.add_argument(
+        "--precision",
+        default="float32",
+        choices=("float32", "float64"),
+        help="float type of the neighbour-list force kernel (integration is float64)",
+    )
+    _add_algorithm(p)
+    p.add_argument(
         "--device",
         default="auto",
         choices=("cpu", "cuda", "auto"),
-        help="cpu, cuda (refused without a GPU) or auto",
+        help="cpu, cuda (refused without a GPU) or auto (CUDA when a GPU is present)",
     )
 
 
@@ -83,6 +126,9 @@ def _params(args: argparse.Namespace):
         spread=args.spread,
         temperature=args.temperature,
         dt=args.dt,
+        box=args.box,
+        skin=args.skin,
+        precision=args.precision,
     ).validate()
 
 
@@ -105,7 +151,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  cgvr plasma run --n 8192 --steps 2000 --render sprite -o plasma.mp4\n"
         "  cgvr plasma run --n 4096 --steps 500 --render energy -o last.png\n"
         "  cgvr plasma run --n 4096 --steps 300 --render charge --frames frames/ --every 10\n"
-        "  cgvr plasma run --n 8192 --steps 1000 --state-out states.npz --state-every 100 --json",
+        "  cgvr plasma run --n 8192 --steps 1000 --state-out states.npz --state-every 100 --json\n"
+        "  cgvr plasma run --n 65536 --box 32,32,64 --cutoff 1.93 --skin 0.3 --coulomb 0.0125 "
+        "--softening 0 --damping 0.05 --dt 0.001 --steps 500   # the LAMMPS scene's physics\n"
+        "  cgvr plasma run --n 4096 --steps 200 --algorithm cells   # Algorithm 1 as written",
     )
     _add_params(p)
     p.add_argument("--steps", type=int, default=1000, help="time steps to run")
@@ -152,10 +201,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="comma-separated particle counts",
     )
     p.add_argument("--steps", type=int, default=50, help="timed steps per size")
+    _add_algorithm(p)
     p.add_argument("--device", default="auto", choices=("cpu", "cuda", "auto"), help="device")
 
 
 def _run(args: argparse.Namespace) -> int:
+    import numpy as np
     from PIL import Image
 
     from cgvr.core.io import atomic_write
@@ -163,8 +214,12 @@ def _run(args: argparse.Namespace) -> int:
     from cgvr.plasma.render import Camera, render
     from cgvr.plasma.sim import check_particle_count
 
-    device = resolve_device(args.device)
     params = _params(args)
+    if params.box is not None and args.device == "cuda":
+        raise InputError("--box: the periodic box runs on the CPU only; use --device cpu")
+    device = resolve_device(args.device)
+    if params.box is not None:  # auto: the CUDA kernels have the spherical container only
+        device = "cpu"
     check_particle_count(args.n)
     if args.steps < 0:
         raise InputError(f"--steps must be >= 0, got {args.steps}")
@@ -191,9 +246,12 @@ def _run(args: argparse.Namespace) -> int:
 
     outputs: list[str] = []
     with progress_bar("plasma") as bar, contextlib_video(out, (w, h), args.fps) as send:
+        view = {}
+        if params.box is not None:  # look at the box's centre, framed like the unit ball
+            view = {"radius": 0.5 * max(params.box), "centre": np.asarray(params.box) / 2}
 
         def on_frame(state) -> None:
-            img = render(state, args.render, camera, (w, h))
+            img = render(state, args.render, camera, (w, h), **view)
             if send is not None:
                 send(img)
             if args.frames is not None:
@@ -210,11 +268,12 @@ def _run(args: argparse.Namespace) -> int:
             on_frame=on_frame,
             state_every=args.state_every if args.state_out else 0,
             device=device,
+            algorithm=args.algorithm,
             progress=bar,
         )
     if out is not None:
         if out.suffix.lower() == ".png":
-            img = render(state, args.render, camera, (w, h))
+            img = render(state, args.render, camera, (w, h), **view)
             with atomic_write(out, "wb") as fh:
                 Image.fromarray(img).save(fh, format="PNG")
         outputs.append(str(out))
@@ -224,7 +283,12 @@ def _run(args: argparse.Namespace) -> int:
         save_states(args.state_out, arrays, params)
         outputs.append(str(args.state_out))
     stats.outputs = outputs
-    result = {"device": device, "render": args.render, **stats.__dict__}
+    result = {
+        "device": device,
+        "algorithm": "cells" if device == "cuda" else args.algorithm,
+        "render": args.render,
+        **stats.__dict__,
+    }
     if not args.json:
         result.pop("kinetic"), result.pop("potential"), result.pop("energy_steps")
     emit(args, result, lambda: _human_run(stats, device))
@@ -270,12 +334,13 @@ def _bench(args: argparse.Namespace) -> int:
     rows = []
     with progress_bar("plasma bench") as bar:
         for k, n in enumerate(args.sizes):
-            sec, neigh = time_steps(n, args.steps, device=device)
+            sec, neigh = time_steps(n, args.steps, device=device, algorithm=args.algorithm)
             quadro, gtx = PAPER_TABLE1.get(n, (None, None))
             rows.append(
                 {
                     "n": n,
                     "device": device,
+                    "algorithm": "cells" if device == "cuda" else args.algorithm,
                     "seconds_per_step": sec,
                     "mean_neighbours": neigh,
                     "paper_quadro4000": quadro,

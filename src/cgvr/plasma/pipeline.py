@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import tempfile
 import time
@@ -17,6 +18,7 @@ from cgvr.core.io import atomic_write
 from cgvr.core.progress import ProgressFn, report
 from cgvr.plasma.render import Camera, render
 from cgvr.plasma.sim import (
+    ALGORITHMS,
     PlasmaParams,
     PlasmaState,
     init_plasma,
@@ -59,13 +61,16 @@ def resolve_device(device: str) -> str:
     return "cuda"
 
 
-def stepper(device: str) -> Callable[..., PlasmaState]:
-    """The step function of a resolved device."""
+def stepper(device: str, algorithm: str = "nlist") -> Callable[..., PlasmaState]:
+    """The step function of a resolved device: on the CPU the neighbour-list fast path
+    (``algorithm="nlist"``) or Algorithm 1 as written (``"cells"``); CUDA runs Algorithm 1."""
     if device == "cuda":
         from cgvr.plasma.cuda import step_cuda
 
         return step_cuda
-    return step
+    if algorithm not in ALGORITHMS:
+        raise InputError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}")
+    return functools.partial(step, algorithm=algorithm)
 
 
 @dataclass
@@ -98,14 +103,18 @@ def simulate(
     state_every: int = 0,
     progress: ProgressFn | None = None,
     device: str = "cpu",
+    algorithm: str = "nlist",
 ) -> tuple[PlasmaState, RunStats, dict[str, np.ndarray] | None]:
     """Run ``steps`` steps from :func:`init_plasma`; call ``on_frame`` every ``frame_every``
-    steps (and at step 0); keep snapshots every ``state_every`` steps."""
+    steps (and at step 0); keep snapshots (rows in the original particle order) every
+    ``state_every`` steps."""
     if steps < 0:
         raise InputError(f"--steps must be >= 0, got {steps}")
     if frame_every < 0 or state_every < 0:
         raise InputError("frame and state intervals must be >= 0")
-    advance = stepper(device)
+    if device == "cuda" and params.box is not None:
+        raise InputError("the periodic box runs on the CPU only; use the cpu device")
+    advance = stepper(device, algorithm)
     state = init_plasma(n, params, seed)
     snaps: dict[str, list] | None = None
     if state_every:
@@ -138,8 +147,8 @@ def simulate(
         nonlocal render_time
         if snaps is not None and state.steps % state_every == 0:
             snaps["step"].append(state.steps)
-            snaps["positions"].append(state.positions.astype(np.float32))
-            snaps["velocities"].append(state.velocities.astype(np.float32))
+            snaps["positions"].append(state.in_original_order(state.positions).astype(np.float32))
+            snaps["velocities"].append(state.in_original_order(state.velocities).astype(np.float32))
         if on_frame is not None and frame_every and state.steps % frame_every == 0:
             t = time.perf_counter()
             on_frame(state)
@@ -163,21 +172,25 @@ def simulate(
     stats.mean_neighbours = float(np.mean(neigh)) if neigh else state.neighbours
     stats.render_seconds_per_frame = render_time / stats.frames if stats.frames else 0.0
     stats.mb_temperature = maxwell_boltzmann_fit(speeds(state), params.mass)
-    stats.max_radius = float(np.sqrt((state.positions**2).sum(axis=1)).max())
+    stats.max_radius = float(np.sqrt((state.positions**2).sum(axis=1)).max()) if n else 0.0
     arrays = None
     if snaps is not None:
         arrays = {
             "step": np.asarray(snaps["step"], np.int64),
             "positions": np.stack(snaps["positions"]),
             "velocities": np.stack(snaps["velocities"]),
-            "charges": state.charges.astype(np.float32),
+            "charges": state.in_original_order(state.charges).astype(np.float32),
         }
     return state, stats, arrays
 
 
 def save_states(path: Path, arrays: dict[str, np.ndarray], params: PlasmaParams) -> None:
     """Write snapshots as one .npz (step, positions, velocities, charges, params) atomically."""
-    extra = {f"param_{k}": np.float64(v) for k, v in params.__dict__.items()}
+    extra = {
+        f"param_{k}": np.asarray(v, np.float64 if not isinstance(v, str) else None)
+        for k, v in params.__dict__.items()
+        if v is not None
+    }
     with atomic_write(path, "wb") as fh:
         np.savez_compressed(fh, **arrays, **extra)
 

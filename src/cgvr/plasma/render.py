@@ -4,12 +4,18 @@
 to front. ``energy``: the same billboards coloured by kinetic energy (Eq. 2), brighter = faster
 (Figs. 2, 5). ``sphere``: sphere impostors with per-pixel depth and shading, depth-tested, no
 blending (Fig. 7). ``sprite``: additive point sprites whose size scales with 1/distance (Fig. 8).
-Hot loops are Numba; images are float32 RGB in [0, 1] then uint8.
+
+Speed (Table 3's offline counterpart): the image is cut into horizontal bands, particles are
+binned to the bands they touch (keeping the back-to-front order), and the bands are splatted in
+parallel with no write races. The sprite's Gaussian is separable, so a particle costs two short
+rows of exponentials instead of one per pixel; the exposure curve is a lookup table; the last
+pass writes uint8 directly; accumulation buffers are kept per thread between frames.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numba as nb
@@ -21,6 +27,16 @@ from cgvr.plasma.sim import KERNEL_LOCK, PlasmaState, kinetic_energy
 METHODS = ("charge", "energy", "sphere", "sprite")
 POSITIVE = np.array([1.0, 1.0, 1.0], np.float32)
 NEGATIVE = np.array([0.22, 0.45, 1.0], np.float32)
+SPRITE_POSITIVE = np.array([1.0, 0.55, 0.95], np.float32)
+SPRITE_NEGATIVE = np.array([0.35, 0.55, 1.0], np.float32)
+#: Rows per band of the parallel splatter.
+BAND = 16
+#: Entries of the exposure lookup table over [0, LUT_RANGE).
+LUT_SIZE = 8192
+LUT_RANGE = 8.0
+EXPOSURE = 1.6
+
+_buffers = threading.local()
 
 
 @dataclass(frozen=True)
@@ -61,93 +77,182 @@ def _project(pos: np.ndarray, cam: Camera, radius: float, w: int, h: int):
 
 
 @nb.njit(cache=True)
-def _splat_over(img, px, py, pr, depth, col, order, opacity):  # pragma: no cover - numba
-    h, w = img.shape[0], img.shape[1]
+def _bin_bands(py, rad, depth, order, h, band):  # pragma: no cover - numba
+    """Particles (in ``order``) listed per band of rows they overlap: CSR (start, items)."""
+    nb_ = (h + band - 1) // band
+    start = np.zeros(nb_ + 1, np.int64)
     for k in range(order.shape[0]):
         i = order[k]
         if depth[i] <= 0:
             continue
-        r = max(pr[i], 0.75)
-        x0 = max(int(px[i] - r), 0)
-        x1 = min(int(px[i] + r) + 1, w)
-        y0 = max(int(py[i] - r), 0)
-        y1 = min(int(py[i] + r) + 1, h)
-        inv = 1.0 / (r * r)
-        for yy in range(y0, y1):
-            for xx in range(x0, x1):
-                dx = xx + 0.5 - px[i]
-                dy = yy + 0.5 - py[i]
-                d2 = (dx * dx + dy * dy) * inv
-                if d2 < 1.0:
-                    t = 1.0 - d2
-                    a = opacity * t * t
-                    for c in range(3):
-                        img[yy, xx, c] = img[yy, xx, c] * (1.0 - a) + col[i, c] * a
-
-
-@nb.njit(cache=True)
-def _splat_add(img, px, py, pr, depth, col, gain):  # pragma: no cover - numba
-    h, w = img.shape[0], img.shape[1]
-    for i in range(px.shape[0]):
+        y0 = max(int(py[i] - rad[i]), 0)
+        y1 = min(int(py[i] + rad[i]) + 1, h)
+        if y1 <= y0:
+            continue
+        for b in range(y0 // band, (y1 - 1) // band + 1):
+            start[b + 1] += 1
+    for b in range(nb_):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    items = np.empty(start[-1], np.int64)
+    for k in range(order.shape[0]):
+        i = order[k]
         if depth[i] <= 0:
             continue
-        r = max(pr[i] * 2.0, 1.0)
-        x0 = max(int(px[i] - r), 0)
-        x1 = min(int(px[i] + r) + 1, w)
-        y0 = max(int(py[i] - r), 0)
-        y1 = min(int(py[i] + r) + 1, h)
-        inv = 1.0 / (r * r)
-        for yy in range(y0, y1):
-            for xx in range(x0, x1):
-                dx = xx + 0.5 - px[i]
+        y0 = max(int(py[i] - rad[i]), 0)
+        y1 = min(int(py[i] + rad[i]) + 1, h)
+        if y1 <= y0:
+            continue
+        for b in range(y0 // band, (y1 - 1) // band + 1):
+            items[fill[b]] = i
+            fill[b] += 1
+    return start, items
+
+
+@nb.njit(parallel=True, fastmath=True, cache=True)
+def _over(img, out, px, py, rad, col, start, items, opacity, band):  # pragma: no cover
+    """Billboards alpha-blended back to front (a = opacity·(1 − d²)²), band by band; then the
+    band is written to ``out`` as uint8."""
+    h, w = img.shape[0], img.shape[1]
+    for b in nb.prange(start.shape[0] - 1):
+        r0 = b * band
+        r1 = min(r0 + band, h)
+        img[r0:r1] = 0.0
+        for k in range(start[b], start[b + 1]):
+            i = items[k]
+            r = rad[i]
+            x0 = max(int(px[i] - r), 0)
+            x1 = min(int(px[i] + r) + 1, w)
+            y0 = max(int(py[i] - r), r0)
+            y1 = min(int(py[i] + r) + 1, r1)
+            inv = 1.0 / (r * r)
+            c0 = col[i, 0]
+            c1 = col[i, 1]
+            c2 = col[i, 2]
+            for yy in range(y0, y1):
                 dy = yy + 0.5 - py[i]
-                d2 = (dx * dx + dy * dy) * inv
-                if d2 < 1.0:
-                    a = gain * math.exp(-4.0 * d2)
-                    for c in range(3):
-                        img[yy, xx, c] += col[i, c] * a
+                for xx in range(x0, x1):
+                    dx = xx + 0.5 - px[i]
+                    d2 = (dx * dx + dy * dy) * inv
+                    if d2 < 1.0:
+                        t = 1.0 - d2
+                        a = opacity * t * t
+                        img[yy, xx, 0] += (c0 - img[yy, xx, 0]) * a
+                        img[yy, xx, 1] += (c1 - img[yy, xx, 1]) * a
+                        img[yy, xx, 2] += (c2 - img[yy, xx, 2]) * a
+        for yy in range(r0, r1):
+            for xx in range(w):
+                for c in range(3):
+                    v = min(max(img[yy, xx, c], 0.0), 1.0)
+                    out[yy, xx, c] = np.uint8(v * 255.0 + 0.5)
 
 
-@nb.njit(cache=True)
-def _spheres(img, zbuf, px, py, pr, depth, col, world_r):  # pragma: no cover - numba
-    """Sphere impostors: per-pixel normal, Lambert + Blinn shading, depth test."""
+@nb.njit(parallel=True, fastmath=True, cache=True)
+def _add(img, out, px, py, rad, col, start, items, gain, lut, lut_scale, band):  # pragma: no cover
+    """Additive Gaussian sprites, gain·exp(−4d²) inside the disc: separable, so each particle
+    evaluates two rows of exponentials; then the exposure LUT writes uint8."""
+    h, w = img.shape[0], img.shape[1]
+    nlut = lut.shape[0]
+    for b in nb.prange(start.shape[0] - 1):
+        r0 = b * band
+        r1 = min(r0 + band, h)
+        img[r0:r1] = 0.0
+        wx = np.empty(2 * w + 2, np.float32)
+        dx2 = np.empty(2 * w + 2, np.float32)
+        for k in range(start[b], start[b + 1]):
+            i = items[k]
+            r = rad[i]
+            x0 = max(int(px[i] - r), 0)
+            x1 = min(int(px[i] + r) + 1, w)
+            y0 = max(int(py[i] - r), r0)
+            y1 = min(int(py[i] + r) + 1, r1)
+            inv = 1.0 / (r * r)
+            for xx in range(x0, x1):
+                dx = (xx + 0.5 - px[i]) ** 2 * inv
+                dx2[xx - x0] = dx
+                wx[xx - x0] = math.exp(-4.0 * dx)
+            c0 = col[i, 0] * gain
+            c1 = col[i, 1] * gain
+            c2 = col[i, 2] * gain
+            for yy in range(y0, y1):
+                dy2 = (yy + 0.5 - py[i]) ** 2 * inv
+                if dy2 >= 1.0:
+                    continue
+                wy = math.exp(-4.0 * dy2)
+                for xx in range(x0, x1):
+                    s = xx - x0
+                    a = wy * wx[s] if dx2[s] + dy2 < 1.0 else 0.0
+                    img[yy, xx, 0] += c0 * a
+                    img[yy, xx, 1] += c1 * a
+                    img[yy, xx, 2] += c2 * a
+        for yy in range(r0, r1):
+            for xx in range(w):
+                for c in range(3):
+                    idx = min(int(img[yy, xx, c] * lut_scale), nlut - 1)
+                    out[yy, xx, c] = lut[max(idx, 0)]
+
+
+@nb.njit(parallel=True, fastmath=True, cache=True)
+def _spheres(
+    img, zbuf, out, px, py, rad, depth, col, world_r, start, items, band
+):  # pragma: no cover
+    """Sphere impostors: per-pixel normal, Lambert + Blinn shading, depth test; uint8 out."""
     h, w = img.shape[0], img.shape[1]
     lx, ly, lz = -0.4, 0.6, 0.69
-    for i in range(px.shape[0]):
-        if depth[i] <= 0:
-            continue
-        r = max(pr[i], 0.75)
-        x0 = max(int(px[i] - r), 0)
-        x1 = min(int(px[i] + r) + 1, w)
-        y0 = max(int(py[i] - r), 0)
-        y1 = min(int(py[i] + r) + 1, h)
-        for yy in range(y0, y1):
-            for xx in range(x0, x1):
-                nx = (xx + 0.5 - px[i]) / r
+    for b in nb.prange(start.shape[0] - 1):
+        r0 = b * band
+        r1 = min(r0 + band, h)
+        img[r0:r1] = 0.0
+        zbuf[r0:r1] = np.inf
+        for k in range(start[b], start[b + 1]):
+            i = items[k]
+            r = rad[i]
+            x0 = max(int(px[i] - r), 0)
+            x1 = min(int(px[i] + r) + 1, w)
+            y0 = max(int(py[i] - r), r0)
+            y1 = min(int(py[i] + r) + 1, r1)
+            for yy in range(y0, y1):
                 ny = -(yy + 0.5 - py[i]) / r
-                d2 = nx * nx + ny * ny
-                if d2 >= 1.0:
-                    continue
-                nz = math.sqrt(1.0 - d2)
-                z = depth[i] - nz * world_r
-                if z >= zbuf[yy, xx]:
-                    continue
-                zbuf[yy, xx] = z
-                lam = max(nx * lx + ny * ly + nz * lz, 0.0)
-                hz = nz * 0.85 + (nx * lx + ny * ly) * 0.3
-                spec = max(hz, 0.0) ** 24 * 0.35
+                for xx in range(x0, x1):
+                    nx = (xx + 0.5 - px[i]) / r
+                    d2 = nx * nx + ny * ny
+                    if d2 >= 1.0:
+                        continue
+                    nz = math.sqrt(1.0 - d2)
+                    z = depth[i] - nz * world_r
+                    if z >= zbuf[yy, xx]:
+                        continue
+                    zbuf[yy, xx] = z
+                    lam = max(nx * lx + ny * ly + nz * lz, 0.0)
+                    hz = nz * 0.85 + (nx * lx + ny * ly) * 0.3
+                    spec = max(hz, 0.0) ** 24 * 0.35
+                    for c in range(3):
+                        img[yy, xx, c] = min(col[i, c] * (0.18 + 0.82 * lam) + spec, 1.0)
+        for yy in range(r0, r1):
+            for xx in range(w):
                 for c in range(3):
-                    img[yy, xx, c] = min(col[i, c] * (0.18 + 0.82 * lam) + spec, 1.0)
+                    out[yy, xx, c] = np.uint8(min(max(img[yy, xx, c], 0.0), 1.0) * 255.0 + 0.5)
 
 
-@nb.njit(parallel=True, cache=True)
-def _tonemap(img, exposure):  # pragma: no cover - numba
-    """1 − e^{−exposure·x}: additive light saturates smoothly to white instead of clipping."""
-    h, w = img.shape[0], img.shape[1]
-    for y in nb.prange(h):
-        for x in range(w):
-            for c in range(3):
-                img[y, x, c] = 1.0 - math.exp(-exposure * img[y, x, c])
+def _exposure_lut() -> np.ndarray:
+    """uint8 of 1 − e^{−exposure·x} over [0, LUT_RANGE): additive light saturates smoothly."""
+    lut = getattr(_buffers, "lut", None)
+    if lut is None:
+        x = (np.arange(LUT_SIZE) + 0.5) * (LUT_RANGE / LUT_SIZE)
+        lut = (np.clip(1.0 - np.exp(-EXPOSURE * x), 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+        lut[0] = 0
+        _buffers.lut = lut
+    return lut
+
+
+def _scratch(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """This thread's float32 image and depth buffers for an h x w frame (kept between frames)."""
+    key = (h, w)
+    if getattr(_buffers, "key", None) != key:
+        _buffers.img = np.empty((h, w, 3), np.float32)
+        _buffers.zbuf = np.empty((h, w), np.float32)
+        _buffers.key = key
+    return _buffers.img, _buffers.zbuf
 
 
 def energy_colours(energy: np.ndarray) -> np.ndarray:
@@ -174,46 +279,55 @@ def render(
     size: tuple[int, int] = (640, 480),
     *,
     radius: float = 1.0,
+    centre: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Render ``state`` with one of :data:`METHODS`; returns a (height, width, 3) uint8 image."""
+    """Render ``state`` with one of :data:`METHODS`; returns a (height, width, 3) uint8 image.
+
+    ``radius`` is the scene's size (camera distance and particle size are in its units) and
+    ``centre`` the point the camera orbits (the origin: the spherical container's centre)."""
     if method not in METHODS:
         raise InputError(f"unknown render method {method!r}; choose one of {', '.join(METHODS)}")
     cam = (camera or Camera()).validate()
     w, h = int(size[0]), int(size[1])
     if not (8 <= w <= 8192 and 8 <= h <= 8192):
         raise InputError(f"image size must be 8..8192 pixels each way, got {w}x{h}")
-    px, py, depth, pr = _project(state.positions, cam, radius, w, h)
-    img = np.zeros((h, w, 3), np.float32)
+    pos = state.positions if centre is None else state.positions - np.asarray(centre)
+    px, py, depth, pr = _project(pos, cam, radius, w, h)
+    img, zbuf = _scratch(h, w)
+    out = np.empty((h, w, 3), np.uint8)
     if method in ("charge", "energy"):
         col = (
             charge_colours(state.charges)
             if method == "charge"
             else energy_colours(kinetic_energy(state))
         )
+        rad = np.maximum(pr, np.float32(0.75))
         order = np.argsort(-depth, kind="stable").astype(np.int64)
-        _splat_over(img, px, py, pr, depth, col, order, np.float32(0.85))
-    elif method == "sphere":
-        zbuf = np.full((h, w), np.inf, np.float32)
-        _spheres(
-            img,
-            zbuf,
-            px,
-            py,
-            pr,
-            depth,
-            charge_colours(state.charges),
-            np.float32(cam.particle_size * radius),
-        )
-    else:
-        col = np.where(
-            state.charges[:, None] > 0,
-            np.array([1.0, 0.55, 0.95], np.float32),
-            np.array([0.35, 0.55, 1.0], np.float32),
-        ).astype(np.float32)
-        _splat_add(img, px, py, pr, depth, col, np.float32(0.35))
+        start, items = _bin_bands(py, rad, depth, order, h, BAND)
         with KERNEL_LOCK:
-            _tonemap(img, np.float32(1.6))
-    return (np.clip(img, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+            _over(img, out, px, py, rad, col, start, items, np.float32(0.85), BAND)
+    elif method == "sphere":
+        rad = np.maximum(pr, np.float32(0.75))
+        order = np.arange(state.n, dtype=np.int64)
+        start, items = _bin_bands(py, rad, depth, order, h, BAND)
+        with KERNEL_LOCK:
+            _spheres(
+                img, zbuf, out, px, py, rad, depth, charge_colours(state.charges),
+                np.float32(cam.particle_size * radius), start, items, BAND,
+            )  # fmt: skip
+    else:
+        col = np.where(state.charges[:, None] > 0, SPRITE_POSITIVE, SPRITE_NEGATIVE).astype(
+            np.float32
+        )
+        rad = np.maximum(pr * np.float32(2.0), np.float32(1.0))
+        order = np.arange(state.n, dtype=np.int64)
+        start, items = _bin_bands(py, rad, depth, order, h, BAND)
+        with KERNEL_LOCK:
+            _add(
+                img, out, px, py, rad, col, start, items, np.float32(0.35), _exposure_lut(),
+                np.float32(LUT_SIZE / LUT_RANGE), BAND,
+            )  # fmt: skip
+    return out
 
 
 __all__ = ["METHODS", "Camera", "charge_colours", "energy_colours", "render"]

@@ -10,8 +10,10 @@ a damping force every step and a spherical wall that bounces particles back (Fig
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 
 import numba as nb
@@ -35,6 +37,27 @@ REACH = 2
 KERNEL_LOCK = threading.RLock()
 
 
+#: Below this many particles the parallel kernels run on the calling thread only: on a busy
+#: machine a parallel region waits for its slowest (descheduled) worker, which costs far more
+#: than the work (results are identical: the chunking does not depend on the thread count).
+PARALLEL_MIN = 8192
+
+
+@contextlib.contextmanager
+def serial_below(n: int) -> Iterator[None]:
+    """Run the enclosed Numba parallel kernels on one thread when ``n`` < :data:`PARALLEL_MIN`
+    (Numba's thread count is per calling thread, so other threads are not affected)."""
+    if n >= PARALLEL_MIN:
+        yield
+        return
+    old = nb.get_num_threads()
+    nb.set_num_threads(1)
+    try:
+        yield
+    finally:
+        nb.set_num_threads(old)
+
+
 class SimulationDiverged(CgvrError):
     """A non-finite value appeared: the time step is too large for the forces."""
 
@@ -45,6 +68,10 @@ class SimulationDiverged(CgvrError):
 @dataclass(frozen=True)
 class PlasmaParams:
     """Tunable constants of the model (§2: the paper scales ε so the system runs in real time).
+
+    ``box`` (three lengths) replaces the spherical container by a periodic box [0, L)³ with
+    minimum-image forces (the LAMMPS scene of issue 14); ``skin`` is the Verlet skin of the
+    neighbour-list path (None: 15 % of the cutoff) and ``precision`` its kernel's float type.
 
     ``coulomb`` is 1/(4πε₀) in model units; ``cutoff`` is the cell size and interaction range;
     ``softening`` (length) keeps the force finite as r → 0; ``damping`` is γ of the drag force
@@ -64,6 +91,14 @@ class PlasmaParams:
     spread: float = 0.25
     temperature: float = 1e-4
     dt: float = 2e-3
+    box: tuple[float, float, float] | None = None
+    skin: float | None = None
+    precision: str = "float32"
+
+    @property
+    def neighbor_skin(self) -> float:
+        """The Verlet skin of the neighbour-list path: ``skin``, or 15 % of the cutoff."""
+        return 0.15 * self.cutoff if self.skin is None else float(self.skin)
 
     def validate(self) -> PlasmaParams:
         checks = {
@@ -87,6 +122,14 @@ class PlasmaParams:
                 raise InputError(f"{name} must be a number >= 0, got {value}")
         if not (0.0 <= self.restitution <= 1.0):
             raise InputError(f"restitution must be in [0, 1], got {self.restitution}")
+        if self.skin is not None and not (math.isfinite(self.skin) and self.skin >= 0):
+            raise InputError(f"skin must be a number >= 0, got {self.skin}")
+        if self.precision not in ("float32", "float64"):
+            raise InputError(f"precision must be 'float32' or 'float64', got {self.precision!r}")
+        if self.box is not None:
+            from cgvr.plasma.nlist import check_box
+
+            check_box(self.box, self.cutoff)
         return self
 
 
@@ -104,6 +147,8 @@ class PlasmaState:
     time: float = 0.0
     mass: float = 1.0
     extra: dict = field(default_factory=dict)
+    #: Original index of each row (the neighbour-list path reorders particles by cell).
+    ids: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -116,8 +161,17 @@ class PlasmaState:
             velocities=self.velocities.copy(),
             charges=self.charges.copy(),
             forces=self.forces.copy(),
-            extra=dict(self.extra),
+            extra={k: v for k, v in self.extra.items() if not k.startswith("nlist")},
+            ids=None if self.ids is None else self.ids.copy(),
         )
+
+    def in_original_order(self, values: np.ndarray) -> np.ndarray:
+        """Rows of a per-particle array put back in the order :func:`init_plasma` made them."""
+        if self.ids is None:
+            return values
+        out = np.empty_like(values)
+        out[self.ids] = values
+        return out
 
 
 def check_particle_count(n: int) -> None:
@@ -135,18 +189,22 @@ def check_particle_count(n: int) -> None:
 def init_plasma(n: int, params: PlasmaParams | None = None, seed: int = 0) -> PlasmaState:
     """A cloud of ``n`` particles concentrated near the centre with random ±q charges (§3).
 
-    Positions are Gaussian with σ = spread·radius, redrawn until inside the sphere; charges are
-    +q or −q at random irrespective of position; velocities are Maxwellian at ``temperature``.
+    Positions are Gaussian with σ = spread·radius, redrawn until inside the sphere (with a
+    periodic ``params.box``: uniform in the box); charges are +q or −q at random irrespective of
+    position; velocities are Maxwellian at ``temperature``.
     """
     params = (params or PlasmaParams()).validate()
     check_particle_count(n)
     rng = np.random.default_rng(seed)
-    pos = rng.normal(0.0, params.spread * params.radius, size=(n, 3))
-    limit = 0.98 * params.radius
-    bad = np.linalg.norm(pos, axis=1) >= limit
-    while bad.any():
-        pos[bad] = rng.normal(0.0, params.spread * params.radius, size=(int(bad.sum()), 3))
+    if params.box is not None:  # periodic: uniform in the box
+        pos = rng.random((n, 3)) * np.asarray(params.box, np.float64)
+    else:
+        pos = rng.normal(0.0, params.spread * params.radius, size=(n, 3))
+        limit = 0.98 * params.radius
         bad = np.linalg.norm(pos, axis=1) >= limit
+        while bad.any():
+            pos[bad] = rng.normal(0.0, params.spread * params.radius, size=(int(bad.sum()), 3))
+            bad = np.linalg.norm(pos, axis=1) >= limit
     charges = np.where(rng.random(n) < 0.5, params.charge, -params.charge).astype(np.float64)
     vel = rng.normal(0.0, math.sqrt(params.temperature / params.mass), size=(n, 3))
     state = PlasmaState(
@@ -355,6 +413,133 @@ def _cell_forces_half(
     return out[0], out[1], out[2], out[3], out[4]
 
 
+@nb.njit(cache=True)
+def _hash_periodic(pos, ic0, ic1, ic2, nx, ny, nz):  # pragma: no cover - numba
+    """Alg. 1 l. 2-4 in a periodic box (positions in [0, L)): cell ids, sort, start table."""
+    n = pos.shape[0]
+    ncell = nx * ny * nz
+    cid = np.empty(n, np.int64)
+    for i in range(n):
+        cx = min(max(int(pos[i, 0] * ic0), 0), nx - 1)
+        cy = min(max(int(pos[i, 1] * ic1), 0), ny - 1)
+        cz = min(max(int(pos[i, 2] * ic2), 0), nz - 1)
+        cid[i] = (cz * ny + cy) * nx + cx
+    start = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        start[cid[i] + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        c = cid[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return order, start
+
+
+@nb.njit(parallel=True, cache=True)
+def _cell_forces_periodic(
+    sx, sy, sz, sq, start, nx, ny, nz, ic0, ic1, ic2, l0, l1, l2, k, rc2, s2, u_rc
+):  # pragma: no cover - numba
+    """Alg. 1's force loop in a periodic box: the 27 neighbour cells wrap around (each visited
+    once even when an axis has fewer than 3 cells) and each pair takes its minimum image."""
+    n = sx.shape[0]
+    fx = np.zeros(n)
+    fy = np.zeros(n)
+    fz = np.zeros(n)
+    pot = np.zeros(n)
+    cnt = np.zeros(n, np.int64)
+    for i in nb.prange(n):
+        xi = sx[i]
+        yi = sy[i]
+        zi = sz[i]
+        qi = sq[i]
+        cx = min(max(int(xi * ic0), 0), nx - 1)
+        cy = min(max(int(yi * ic1), 0), ny - 1)
+        cz = min(max(int(zi * ic2), 0), nz - 1)
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        u = 0.0
+        c = 0
+        zlo, zn = (cz - 1, 3) if nz >= 3 else (0, nz)
+        ylo, yn = (cy - 1, 3) if ny >= 3 else (0, ny)
+        xlo, xn = (cx - 1, 3) if nx >= 3 else (0, nx)
+        for oz in range(zn):
+            z = (zlo + oz) % nz
+            for oy in range(yn):
+                y = (ylo + oy) % ny
+                for ox in range(xn):
+                    cell = (z * ny + y) * nx + (xlo + ox) % nx
+                    for j in range(start[cell], start[cell + 1]):
+                        dx = xi - sx[j]
+                        dy = yi - sy[j]
+                        dz = zi - sz[j]
+                        dx -= l0 * math.floor(dx / l0 + 0.5)
+                        dy -= l1 * math.floor(dy / l1 + 0.5)
+                        dz -= l2 * math.floor(dz / l2 + 0.5)
+                        r2 = dx * dx + dy * dy + dz * dz
+                        if r2 < rc2 and j != i:
+                            inv = 1.0 / (r2 + s2)
+                            kq = k * qi * sq[j]
+                            sinv = math.sqrt(inv)
+                            f = kq * inv * sinv
+                            ax += f * dx
+                            ay += f * dy
+                            az += f * dz
+                            u += kq * (sinv - u_rc)
+                            c += 1
+        fx[i] = ax
+        fy[i] = ay
+        fz[i] = az
+        pot[i] = u
+        cnt[i] = c
+    return fx, fy, fz, pot, cnt
+
+
+def _forces_periodic(
+    pos: np.ndarray, q: np.ndarray, params: PlasmaParams
+) -> tuple[np.ndarray, float, float]:
+    """Algorithm 1 in the periodic box (cells of at least the cutoff, 27-cell gather)."""
+    from cgvr.plasma.nlist import check_box, wrap
+
+    box = np.asarray(check_box(params.box, params.cutoff))
+    pos = pos.copy()
+    wrap(pos, tuple(box))
+    dims = np.maximum(1, np.floor(box / params.cutoff).astype(np.int64))
+    while int(np.prod(dims)) > MAX_CELLS:
+        dims = np.maximum(1, dims * 4 // 5)
+    inv = dims / box
+    nx, ny, nz = (int(v) for v in dims)
+    order, start = _hash_periodic(pos, *inv, nx, ny, nz)
+    sp = pos[order]
+    rc2 = params.cutoff**2
+    s2 = max(params.softening**2, 1e-300)
+    with KERNEL_LOCK, serial_below(pos.shape[0]):
+        fx, fy, fz, pot, cnt = _cell_forces_periodic(
+            np.ascontiguousarray(sp[:, 0]),
+            np.ascontiguousarray(sp[:, 1]),
+            np.ascontiguousarray(sp[:, 2]),
+            q[order],
+            start,
+            nx,
+            ny,
+            nz,
+            *inv,
+            *box,
+            params.coulomb,
+            rc2,
+            s2,
+            1.0 / math.sqrt(rc2 + s2),
+        )
+    forces = np.empty((pos.shape[0], 3))
+    forces[order, 0] = fx
+    forces[order, 1] = fy
+    forces[order, 2] = fz
+    return forces, 0.5 * float(pot.sum()), float(cnt.mean())
+
+
 def compute_forces_full(
     positions: np.ndarray,
     charges: np.ndarray,
@@ -369,6 +554,8 @@ def compute_forces_full(
     ``stencil="half"`` (default) visits 13 forward cells and uses Newton's third law;
     ``"full"`` gathers over all neighbour cells per particle (each pair computed twice).
     ``reach`` is cells per cutoff (0: :data:`REACH`; 1: cells of the cutoff, 27-cell stencil).
+    With a periodic ``params.box`` the 27-cell gather wraps around and pairs take the minimum
+    image (``stencil`` and ``reach`` do not apply).
     """
     pos = np.ascontiguousarray(positions, dtype=np.float64)
     q = np.ascontiguousarray(charges, dtype=np.float64)
@@ -379,6 +566,14 @@ def compute_forces_full(
         raise SimulationDiverged(
             "positions contain NaN or infinity; the time step is probably too large"
         )
+    if stencil not in ("half", "full"):
+        raise InputError(f"unknown stencil {stencil!r}; use 'half' or 'full'")
+    if params.box is not None:
+        if not (math.isfinite(params.cutoff) and params.cutoff > 0):
+            raise InputError(
+                f"the cell size (cutoff) must be a positive number, got {params.cutoff}"
+            )
+        return _forces_periodic(pos, q, params)
     want = reach or REACH
     grid = make_grid(pos, params.cutoff / want)
     if grid.cell < params.cutoff / want * (1 + 1e-12):
@@ -409,9 +604,7 @@ def compute_forces_full(
         u_rc,
         reach,
     )
-    if stencil not in ("half", "full"):
-        raise InputError(f"unknown stencil {stencil!r}; use 'half' or 'full'")
-    with KERNEL_LOCK:
+    with KERNEL_LOCK, serial_below(n):
         if stencil == "half":
             fx, fy, fz, pot, cnt = _cell_forces_half(*args, CHUNKS)
         else:
@@ -431,7 +624,8 @@ def compute_forces(positions: np.ndarray, charges: np.ndarray, params: PlasmaPar
 def brute_force_forces(
     positions: np.ndarray, charges: np.ndarray, params: PlasmaParams
 ) -> tuple[np.ndarray, float]:
-    """The O(N²) reference with the same cutoff and softening (all pairs, NumPy, float64)."""
+    """The O(N²) reference with the same cutoff and softening (all pairs, NumPy, float64;
+    minimum image in a periodic box)."""
     pos = np.asarray(positions, dtype=np.float64)
     q = np.asarray(charges, dtype=np.float64)
     n = pos.shape[0]
@@ -441,8 +635,11 @@ def brute_force_forces(
     s2 = max(params.softening**2, 1e-300)
     u_rc = 1.0 / math.sqrt(rc2 + s2)
     chunk = max(1, 2_000_000 // max(n, 1))
+    box = None if params.box is None else np.asarray(params.box, np.float64)
     for a in range(0, n, chunk):
         d = pos[a : a + chunk, None, :] - pos[None, :, :]
+        if box is not None:  # minimum image
+            d -= box * np.round(d / box)
         r2 = np.einsum("ijk,ijk->ij", d, d)
         mask = r2 < rc2
         idx = np.arange(a, min(a + chunk, n))
@@ -461,13 +658,21 @@ def brute_force_forces(
 
 
 @nb.njit(parallel=True, cache=True)
-def _drift(pos, vel, forces, half_dt_over_m, dt, radius, restitution):  # pragma: no cover
-    """Half kick, drift, and the spherical wall bounce (mirror back in, reflect v_n)."""
+def _drift(pos, vel, forces, half_dt_over_m, dt, radius, restitution, box):  # pragma: no cover
+    """Half kick, drift, and the spherical wall bounce (mirror back in, reflect v_n); with a
+    periodic ``box`` (lengths > 0) the wrap into [0, L) instead."""
     n = pos.shape[0]
+    periodic = box[0] > 0.0
     for i in nb.prange(n):
         for a in range(3):
             vel[i, a] += half_dt_over_m * forces[i, a]
             pos[i, a] += dt * vel[i, a]
+        if periodic:
+            for a in range(3):
+                pos[i, a] -= box[a] * math.floor(pos[i, a] / box[a])
+                if pos[i, a] >= box[a]:
+                    pos[i, a] = 0.0
+            continue
         r2 = pos[i, 0] ** 2 + pos[i, 1] ** 2 + pos[i, 2] ** 2
         if r2 > radius * radius:
             r = math.sqrt(r2)
@@ -505,18 +710,37 @@ def _refresh_forces(state: PlasmaState, params: PlasmaParams) -> None:
     state.neighbours = nb_mean
 
 
-def step(state: PlasmaState, params: PlasmaParams, dt: float | None = None) -> PlasmaState:
-    """Advance one time step in place (Algorithm 1's loop body) and return the state.
+ALGORITHMS = ("cells", "nlist")
 
-    Velocity Verlet: v += F/m·dt/2; x += v·dt; wall; F = forces(x); v += F/m·dt/2; then the
-    damping force −γmv applied exactly over the step (v *= e^{−γ dt}). Raises
-    :class:`SimulationDiverged` with the step number when a NaN appears.
+
+def step(
+    state: PlasmaState,
+    params: PlasmaParams,
+    dt: float | None = None,
+    *,
+    algorithm: str = "cells",
+) -> PlasmaState:
+    """Advance one time step in place and return the state.
+
+    ``algorithm="cells"``: Algorithm 1's loop body (hash, sort, cell table, forces every step).
+    ``"nlist"``: the Verlet neighbour-list path (:mod:`cgvr.plasma.nlist`; reorders the rows
+    by cell at rebuilds, ``state.ids`` keeps the original index). Velocity Verlet: v += F/m·dt/2;
+    x += v·dt; wall (or periodic wrap); F = forces(x); v += F/m·dt/2; then the damping force
+    −γmv applied exactly over the step (v *= e^{−γ dt}). Raises :class:`SimulationDiverged`
+    with the step number when a NaN appears.
     """
     dt = params.dt if dt is None else float(dt)
     if not (math.isfinite(dt) and dt > 0):
         raise InputError(f"the time step must be a positive number, got {dt}")
+    if algorithm == "nlist":
+        from cgvr.plasma.nlist import step_nlist
+
+        return step_nlist(state, params, dt)
+    if algorithm != "cells":
+        raise InputError(f"unknown algorithm {algorithm!r}; use 'cells' or 'nlist'")
     h = 0.5 * dt / params.mass
-    with KERNEL_LOCK:
+    box = np.zeros(3) if params.box is None else np.asarray(params.box, np.float64)
+    with KERNEL_LOCK, serial_below(state.n):
         _drift(
             state.positions,
             state.velocities,
@@ -525,6 +749,7 @@ def step(state: PlasmaState, params: PlasmaParams, dt: float | None = None) -> P
             dt,
             params.radius,
             params.restitution,
+            box,
         )
     try:
         _refresh_forces(state, params)
@@ -533,7 +758,7 @@ def step(state: PlasmaState, params: PlasmaParams, dt: float | None = None) -> P
             f"the simulation diverged at step {state.steps + 1} (NaN in positions); "
             f"the time step dt={dt} is too large — try a smaller --dt or more softening"
         ) from exc
-    with KERNEL_LOCK:
+    with KERNEL_LOCK, serial_below(state.n):
         _kick(state.velocities, state.forces, h, math.exp(-params.damping * dt))
     state.steps += 1
     state.time += dt
@@ -572,6 +797,7 @@ def maxwell_boltzmann_pdf(v: np.ndarray, kt: float, mass: float = 1.0) -> np.nda
 
 
 __all__ = [
+    "ALGORITHMS",
     "Grid",
     "PlasmaParams",
     "PlasmaState",

@@ -25,7 +25,7 @@ from pydantic import BaseModel, Field
 
 from cgvr.core.errors import CgvrError, InputError
 from cgvr.core.progress import ProgressFn
-from cgvr.plasma.pipeline import simulate, video_writer
+from cgvr.plasma.pipeline import resolve_device, simulate, stepper, video_writer
 from cgvr.plasma.render import Camera, render
 from cgvr.plasma.sim import (
     PlasmaParams,
@@ -34,7 +34,6 @@ from cgvr.plasma.sim import (
     maxwell_boltzmann_fit,
     maxwell_boltzmann_pdf,
     speeds,
-    step,
 )
 from cgvr.studio.jobs import Jobs
 from cgvr.studio.registry import StudioPage
@@ -54,6 +53,9 @@ class LiveSession:
 
     def __init__(self, n: int, seed: int, params: PlasmaParams) -> None:
         self.params = params
+        #: CUDA (Algorithm 1's kernels) when a GPU is present, else the CPU neighbour list
+        self.device = resolve_device("auto")
+        self.advance = stepper(self.device)
         self.state = init_plasma(n, params, seed)
         self.lock = threading.Lock()
         self.stop = threading.Event()
@@ -79,7 +81,7 @@ class LiveSession:
         count = 0
         try:
             while not self.stop.is_set():
-                step(self.state, self.params)
+                self.advance(self.state, self.params)
                 count += 1
                 now = time.perf_counter()
                 if now - t0 > 0.5:
@@ -126,6 +128,7 @@ class LiveSession:
                 "potential": [h[2] for h in hist],
             },
             "neighbours": self.state.neighbours,
+            "device": self.device,
             "steps_per_second": self.steps_per_second,
         }
 
@@ -173,7 +176,7 @@ async def live(ws: WebSocket) -> None:
     try:
         n, seed, params = _live_params(ws.query_params)
         session = await asyncio.to_thread(LiveSession, n, seed, params)
-        await ws.send_text(json.dumps({"ready": True, "n": n}))
+        await ws.send_text(json.dumps({"ready": True, "n": n, "device": session.device}))
         while True:
             msg = await ws.receive_text()
             if session.error:

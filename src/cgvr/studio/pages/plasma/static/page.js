@@ -226,6 +226,7 @@ $("plasma-form").addEventListener("submit", (ev) => {
     const msg = JSON.parse(e.data);
     if (msg.error) { showError(msg.error, $("plasma-error")); stop(); return; }
     if (msg.ready) {
+      $("device").textContent = msg.device === "cuda" ? "GPU (CUDA)" : "CPU (neighbour list)";
       ws.send("frame");
       statsTimer = setInterval(() => ws?.readyState === 1 && ws.send("stats"), 500);
     }
