@@ -53,6 +53,9 @@ def time_limit(seconds: float) -> Iterator[None]:
     """Raise inside the block once ``seconds`` have passed (main thread, POSIX)."""
 
     def fire(signum: int, frame: object) -> None:
+        # Re-arm first: an exception raised while the interpreter runs a gc callback is
+        # printed and dropped ("Exception ignored in ..."), so the alarm must ring again.
+        signal.setitimer(signal.ITIMER_REAL, 0.25)
         raise _Timeout
 
     old = signal.signal(signal.SIGALRM, fire)

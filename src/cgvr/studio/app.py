@@ -50,6 +50,8 @@ CSP = (
     "media-src 'self' blob:; connect-src 'self'; worker-src 'self' blob:; font-src 'self'; "
     "object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'"
 )
+#: Seconds a client told "busy" (503) or "too many jobs" (429) should wait before retrying.
+RETRY_AFTER = "2"
 #: Hosts the studio answers to (a DNS-rebinding page on another name is refused).
 DEFAULT_HOSTS = frozenset({"127.0.0.1", "localhost", "::1", "testserver"})
 
@@ -65,6 +67,7 @@ def create_app(
     max_queued: int = 16,
     allowed_hosts: Iterable[str] | None = None,
     token: str | None = None,
+    disconnect_grace: float = 10.0,
 ) -> FastAPI:
     """Build the studio app.
 
@@ -80,7 +83,7 @@ def create_app(
         page.check()
         if slugs.count(page.slug) > 1:
             raise ValueError(f"two pages have the slug {page.slug!r}")
-    jobs = JobManager(workers=workers, max_queued=max_queued)
+    jobs = JobManager(workers=workers, max_queued=max_queued, disconnect_grace=disconnect_grace)
     uploads = UploadStore(jobs.root / "uploads", max_bytes=max_upload_bytes)
 
     @contextlib.asynccontextmanager
@@ -278,7 +281,9 @@ def _add_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(CgvrError)
     async def cgvr_error(request: Request, exc: CgvrError) -> JSONResponse:
         message = request.app.state.jobs.scrub(str(exc))
-        return JSONResponse({"error": message}, status_code=exc.http_status)
+        # "busy" (queue full, 503) and "too many of yours" (429) are worth retrying shortly
+        headers = {"Retry-After": RETRY_AFTER} if exc.http_status in (429, 503) else None
+        return JSONResponse({"error": message}, status_code=exc.http_status, headers=headers)
 
     @app.exception_handler(RequestValidationError)
     async def invalid(request: Request, exc: RequestValidationError) -> JSONResponse:

@@ -8,6 +8,14 @@ cooperative: after a cancel request the ``progress`` function raises
 
 Output files: the function writes them into ``workdir`` and lists their names under the key
 ``"outputs"`` of the dict it returns; only those can be downloaded, by name, from that folder.
+
+A client that disconnects cancels its job. "Disconnect" is defined on the job's progress
+stream (the page's server-sent events, or a page's websocket through :meth:`JobManager.watch`):
+once a job has been watched, when its last stream closes and none reopens within
+``disconnect_grace`` seconds (10 s by default) the job is cancelled. A page reload, or the
+browser's EventSource reconnecting after the stream's 25 s lifetime, reopens it well within the
+grace, so neither cancels; a script that only polls ``/api/jobs/<id>`` never opened a stream
+and is never cancelled this way.
 """
 
 from __future__ import annotations
@@ -26,7 +34,7 @@ import tempfile
 import threading
 import time
 import weakref
-from collections.abc import AsyncIterator, Callable, Iterable
+from collections.abc import AsyncIterator, Callable, Iterable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -122,6 +130,10 @@ class Job:
     cancel_requested: threading.Event = field(default_factory=threading.Event, repr=False)
     future: Future | None = field(default=None, repr=False)
     client: str | None = field(default=None, repr=False)  # who started it (per-client limit)
+    watchers: int = field(default=0, repr=False)  # progress streams open now
+    watch_epoch: int = field(default=0, repr=False)  # bumped on every open: stale timers see it
+    cancel_reason: str = field(default="", repr=False)
+    used: float = field(default_factory=time.time, repr=False)  # last asked about (pruning)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON the API returns for this job."""
@@ -160,19 +172,25 @@ class JobManager:
         *,
         workers: int = 2,
         max_queued: int = 16,
-        keep: int = 50,
+        keep: int = 100,
         ttl: float = 3600.0,
         root: Path | None = None,
         per_client: int = 12,
+        disconnect_grace: float = 10.0,
     ) -> None:
         if workers < 1:
             raise ValueError("workers must be at least 1")
         self.workers = workers
+        self.disconnect_grace = disconnect_grace
         self.max_queued = max_queued
         self.per_client = per_client
         self.keep = keep
         self.ttl = ttl
-        self.root = Path(root or tempfile.mkdtemp(prefix="cgvr-studio-"))
+        if root is None:
+            sweep_stale_roots()  # what studios killed with -9 left behind
+            root = Path(tempfile.mkdtemp(prefix=ROOT_PREFIX))
+            (root / OWNER_FILE).write_text(_process_identity(os.getpid()) or "", encoding="utf-8")
+        self.root = Path(root)
         self._jobs: dict[str, Job] = {}
         self._lock = threading.RLock()
         self._closed = True
@@ -242,6 +260,8 @@ class JobManager:
         """The job with this id, or :class:`JobNotFound` (404)."""
         with self._lock:
             job = self._jobs.get(job_id)
+            if job is not None:
+                job.used = time.time()
         if job is None:
             raise JobNotFound(
                 f"no job {job_id!r}: it never existed or finished long ago and was cleaned up; "
@@ -255,15 +275,19 @@ class JobManager:
         with self._lock:
             return job.to_dict(), job.version
 
-    def cancel(self, job_id: str) -> Job:
-        """Ask a job to stop. A queued job stops at once; a running one at its next report."""
+    def cancel(self, job_id: str, *, reason: str = "") -> Job:
+        """Ask a job to stop. A queued job stops at once; a running one at its next report.
+
+        ``reason`` (e.g. "its page closed") ends up in the job's final message.
+        """
         job = self.get(job_id)
         with self._lock:
             if job.status in TERMINAL:
                 return job
+            job.cancel_reason = reason
             job.cancel_requested.set()
             if job.status == "queued" and job.future is not None and job.future.cancel():
-                self._finish(job, "cancelled", message="cancelled before it started")
+                self._finish(job, "cancelled", message=_cancelled("before it started", reason))
             else:
                 job.message = "cancelling…"
                 job.version += 1
@@ -297,7 +321,9 @@ class JobManager:
     def _run(self, job: Job, fn: JobFn) -> None:
         with self._lock:
             if job.cancel_requested.is_set():
-                self._finish(job, "cancelled", message="cancelled before it started")
+                self._finish(
+                    job, "cancelled", message=_cancelled("before it started", job.cancel_reason)
+                )
                 return
             job.status = "running"
             job.started = time.time()
@@ -310,7 +336,7 @@ class JobManager:
             result, outputs = self._checked_result(job, raw)
         except Cancelled:
             with self._lock:
-                self._finish(job, "cancelled", message="cancelled")
+                self._finish(job, "cancelled", message=_cancelled("", job.cancel_reason))
         except CgvrError as exc:
             with self._lock:
                 self._finish(job, "failed", error=self.scrub(str(exc)), message="failed")
@@ -362,6 +388,47 @@ class JobManager:
         """
         return _scrub_re(self.root).sub("", text)
 
+    # -- disconnects ------------------------------------------------------------------------
+
+    def stream_opened(self, job_id: str) -> None:
+        """A progress stream for the job opened (a pending disconnect-cancel is called off)."""
+        job = self.get(job_id)
+        with self._lock:
+            job.watchers += 1
+            job.watch_epoch += 1
+
+    def stream_closed(self, job_id: str) -> None:
+        """A progress stream closed; with none left, cancel after ``disconnect_grace`` s."""
+        with self._lock:
+            job = self._jobs.get(job_id)
+            if job is None:
+                return
+            job.watchers = max(0, job.watchers - 1)
+            if job.watchers or job.status in TERMINAL:
+                return
+            epoch = job.watch_epoch
+        timer = threading.Timer(self.disconnect_grace, self._abandoned, (job, epoch))
+        timer.daemon = True
+        timer.start()
+
+    def _abandoned(self, job: Job, epoch: int) -> None:
+        with self._lock:
+            if job.watchers or job.watch_epoch != epoch or job.status in TERMINAL:
+                return  # a stream reopened in time (a reload), or the job already ended
+            if self._jobs.get(job.id) is not job:
+                return
+        log.info("cgvr studio: job %s (%s) lost its page; cancelling it", job.id, job.title)
+        self.cancel(job.id, reason="its page closed")
+
+    @contextlib.contextmanager
+    def watch(self, job_id: str) -> Iterator[None]:
+        """Count a page's own stream (e.g. a websocket) as watching the job while it is open."""
+        self.stream_opened(job_id)
+        try:
+            yield
+        finally:
+            self.stream_closed(job_id)
+
     # -- events -----------------------------------------------------------------------------
 
     async def events(
@@ -381,6 +448,7 @@ class JobManager:
         loop = asyncio.get_running_loop()
         start = last_sent = loop.time()
         last_version = -1
+        self.stream_opened(job_id)
         self.open_streams += 1
         try:
             yield "retry: 1000\n\n"
@@ -406,23 +474,25 @@ class JobManager:
                 await asyncio.sleep(poll)
         finally:
             self.open_streams -= 1
+            self.stream_closed(job_id)
 
     # -- cleaning up ------------------------------------------------------------------------
 
     def prune(self) -> None:
-        """Forget finished jobs beyond the newest ``keep`` or older than ``ttl``; rm folders."""
+        """Forget finished jobs beyond the ``keep`` most recently used (finished, or asked
+        about: a client still downloading its outputs keeps them) or unused for ``ttl``."""
         now = time.time()
+
+        def last(j: Job) -> float:
+            return max(j.finished or 0.0, j.used)
+
         with self._lock:
             finished = sorted(
                 (j for j in self._jobs.values() if j.status in TERMINAL and j.finished),
-                key=lambda j: j.finished or 0.0,
+                key=last,
                 reverse=True,
             )
-            gone = [
-                j
-                for i, j in enumerate(finished)
-                if i >= self.keep or now - (j.finished or now) > self.ttl
-            ]
+            gone = [j for i, j in enumerate(finished) if i >= self.keep or now - last(j) > self.ttl]
             for j in gone:
                 del self._jobs[j.id]
         for j in gone:
@@ -441,6 +511,65 @@ class JobManager:
         while any(j.status not in TERMINAL for j in jobs) and time.monotonic() < deadline:
             time.sleep(0.02)
         self._finalizer()
+
+
+def _cancelled(when: str, reason: str) -> str:
+    """ "cancelled", "cancelled before it started", "cancelled: its page closed"."""
+    text = f"cancelled {when}".strip()
+    return f"{text}: {reason}" if reason else text
+
+
+ROOT_PREFIX = "cgvr-studio-"
+OWNER_FILE = "owner"
+
+
+def _process_identity(pid: int) -> str | None:
+    """``"<pid namespace> <pid> <start time>"`` of a live process (Linux ``/proc``), None if
+    it is gone.
+
+    The start time tells a recycled pid from the process that made the folder; the namespace
+    keeps a studio in another container (which may share ``/tmp``) from judging ours.
+    """
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat.rsplit(")", 1)[-1].split()
+    return f"{_pid_namespace()} {pid} {fields[19]}" if len(fields) > 19 else None
+
+
+def _pid_namespace() -> str:
+    try:
+        return str(Path("/proc/self/ns/pid").stat().st_ino)
+    except OSError:
+        return "0"
+
+
+def sweep_stale_roots(parent: Path | None = None) -> list[Path]:
+    """Remove the job folders of studios that died without cleaning up (kill -9, power cut).
+
+    A folder is stale when the process named in its ``owner`` file (in our pid namespace) no
+    longer exists, or its pid now belongs to a process started later; folders without a
+    readable owner file, or owned by another user or namespace, are left alone.
+    """
+    removed: list[Path] = []
+    base = Path(parent or tempfile.gettempdir())
+    namespace = _pid_namespace()
+    with contextlib.suppress(OSError):
+        for folder in base.glob(f"{ROOT_PREFIX}*"):
+            try:
+                owner = (folder / OWNER_FILE).read_text(encoding="utf-8").split()
+                if not folder.is_dir() or folder.stat().st_uid != os.getuid() or len(owner) != 3:
+                    continue
+                pid = int(owner[1])
+            except (OSError, ValueError):
+                continue
+            if owner[0] != namespace:
+                continue
+            if _process_identity(pid) != " ".join(owner):
+                shutil.rmtree(folder, ignore_errors=True)
+                removed.append(folder)
+    return removed
 
 
 def internal_error_message(exc: BaseException) -> tuple[str, str]:
@@ -528,4 +657,5 @@ __all__ = [
     "internal_error_message",
     "media_type",
     "router",
+    "sweep_stale_roots",
 ]

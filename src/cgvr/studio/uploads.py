@@ -142,7 +142,10 @@ def _too_large(shown: str, max_bytes: int) -> TooLargeError:
 class UploadStore:
     """Uploaded files kept under random ids, so a later request can use one without resending.
 
-    Each upload gets its own folder; the oldest are removed beyond ``keep`` or after ``ttl``.
+    Each upload gets its own folder; beyond ``keep`` uploads the least recently used are
+    removed, and any not used for ``ttl`` seconds. Using one (:meth:`get`) renews it, so a
+    client still retrying its job (a busy studio answers 503) keeps its file while uploads of
+    finished work make room.
     """
 
     def __init__(self, root: Path, *, max_bytes: int, keep: int = 64, ttl: float = 3600.0):
@@ -178,12 +181,15 @@ class UploadStore:
         up = Upload(up.path, up.kind, up.size, up.client_name, id=upload_id)
         with self._lock:
             self._items[upload_id] = (time.time(), up)
+        self.prune()  # at most ``keep``, this one (the newest) among them
         return up
 
     def get(self, upload_id: str, *, kinds: set[str] | frozenset[str] | None = None) -> Upload:
         """The upload with this id (404 if unknown or expired; 415 if not of ``kinds``)."""
         with self._lock:
             item = self._items.get(upload_id)
+            if item is not None:
+                self._items[upload_id] = (time.time(), item[1])  # recently used: kept longest
         if item is None or not item[1].path.is_file():
             raise UploadNotFound(
                 f"no upload {upload_id!r}: it expired or the studio restarted; "
@@ -204,7 +210,7 @@ class UploadStore:
         shutil.rmtree(self.root / upload_id, ignore_errors=True)
 
     def prune(self) -> None:
-        """Remove uploads beyond the newest ``keep`` and those older than ``ttl``."""
+        """Remove uploads beyond the ``keep`` most recently used, and those unused for ``ttl``."""
         now = time.time()
         with self._lock:
             ordered = sorted(self._items.items(), key=lambda kv: kv[1][0], reverse=True)

@@ -69,12 +69,13 @@ class SimulationRequest(PlanetRequest):
 
 
 def _checked(body: PlanetRequest, max_levels: int) -> tuple[PlanetParams, Palette]:
-    params = PlanetParams(body.levels, body.variance, body.roughness, body.seed, body.base)
+    # The page's bound first: a huge level would otherwise reach face counts too long to print.
     if body.levels > max_levels:
         raise InputError(
             f"the page shows up to level {max_levels} ({4 * 4**max_levels:,} faces); "
-            f"use `cgvr planet build --levels {body.levels}` for more"
+            f"use `cgvr planet build --levels N` for more"
         )
+    params = PlanetParams(body.levels, body.variance, body.roughness, body.seed, body.base)
     check_water(body.water)
     return params, Palette(ice_latitude=body.ice_latitude)
 
