@@ -105,6 +105,8 @@ def create_app(
     app.state.uploads = uploads
     app.state.pages = page_list
     app.state.max_upload_bytes = max_upload_bytes
+    #: what links handed to another device (the kiosk's QR codes) must carry; None on loopback
+    app.state.access_token = token or None
 
     app.add_middleware(BodyLimitMiddleware, max_body=max_upload_bytes + MULTIPART_SLACK)
     app.add_middleware(GuardMiddleware, hosts=DEFAULT_HOSTS | set(allowed_hosts or ()), token=token)

@@ -363,25 +363,13 @@ def _qr_svg(url: str) -> str:
     return buf.getvalue().decode()
 
 
-def _studio_token(app: Any) -> str | None:
-    """The access token the studio was started with (``cgvr studio --host`` beyond loopback),
-    read from its guard middleware's configuration; None when it runs without one."""
-    from cgvr.studio.app import GuardMiddleware
-
-    for m in getattr(app, "user_middleware", ()):
-        if m.cls is GuardMiddleware:
-            token = m.kwargs.get("token")
-            return str(token) if token else None
-    return None
-
-
 def _snapshot_url(request: Request, path: str) -> str:
     """The absolute address a phone opens: with ``?token=`` when the studio needs its token
     (a phone has no cookie yet; the guard accepts the token in the query once)."""
     from urllib.parse import quote
 
     url = str(request.base_url).rstrip("/") + path
-    token = _studio_token(request.app)
+    token = getattr(request.app.state, "access_token", None)
     return f"{url}?token={quote(token, safe='')}" if token else url
 
 
