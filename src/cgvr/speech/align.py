@@ -119,16 +119,27 @@ def _cmudict_text() -> str:
     return Path(_model()[1]).read_text(encoding="utf-8")
 
 
+#: CMUdict entries already looked up: word → [(offset in the file, name, ARPAbet), …] ([] when
+#: the word is not in CMUdict). A long recording's stretches and passes then scan once.
+_cmudict_found: dict[str, list[tuple[int, str, str]]] = {}
+
+
 def cmudict_entries(words: Iterable[str]) -> list[tuple[str, str]]:
     """CMUdict's ``(name, ARPAbet)`` entries for ``words``, every variant (``read``,
-    ``read(2)``) in the dictionary's order, found in one pass over the file."""
-    wanted = sorted(set(words), key=len, reverse=True)
-    if not wanted:
-        return []
-    pattern = re.compile(
-        r"^(" + "|".join(map(re.escape, wanted)) + r")(\(\d+\))? ([^\n]+)$", re.MULTILINE
-    )
-    return [(m[1] + (m[2] or ""), m[3].strip()) for m in pattern.finditer(_cmudict_text())]
+    ``read(2)``) in the dictionary's order; words not looked up before are found in one pass
+    over the file."""
+    wanted = set(words)
+    new = sorted(wanted - _cmudict_found.keys(), key=len, reverse=True)
+    if new:
+        pattern = re.compile(
+            r"^(" + "|".join(map(re.escape, new)) + r")(\(\d+\))? ([^\n]+)$", re.MULTILINE
+        )
+        for w in new:
+            _cmudict_found[w] = []
+        for m in pattern.finditer(_cmudict_text()):
+            _cmudict_found[m[1]].append((m.start(), m[1] + (m[2] or ""), m[3].strip()))
+    found = sorted(e for w in wanted for e in _cmudict_found[w])
+    return [(name, pron) for _, name, pron in found]
 
 
 def _pcm16(samples: np.ndarray, sample_rate: int) -> tuple[bytes, float]:

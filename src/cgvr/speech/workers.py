@@ -17,6 +17,7 @@ import collections
 import importlib
 import os
 import pickle
+import queue
 import struct
 import subprocess
 import sys
@@ -34,9 +35,13 @@ ALLOWED = {
 }
 
 
-def _send(stream: BinaryIO, obj: object) -> None:
+def _frame(obj: object) -> bytes:
     data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    stream.write(struct.pack("<Q", len(data)) + data)
+    return struct.pack("<Q", len(data)) + data
+
+
+def _send(stream: BinaryIO, obj: object) -> None:
+    stream.write(_frame(obj))
     stream.flush()
 
 
@@ -52,7 +57,12 @@ def _recv(stream: BinaryIO) -> object:
 
 
 class Worker:
-    """A child process running :func:`_serve`; :meth:`submit` returns a Future."""
+    """A child process running :func:`_serve`; :meth:`submit` returns a Future.
+
+    Tasks are written by a thread of their own: a task carries megabytes of audio, more than
+    a pipe holds, and the caller should go on with its own half while the worker (perhaps
+    still starting) reads it.
+    """
 
     def __init__(self) -> None:
         self.proc = subprocess.Popen(
@@ -64,8 +74,27 @@ class Worker:
         self.pending: collections.deque[Future] = collections.deque()
         self.lock = threading.Lock()
         self.broken = False
+        self.outbox: queue.SimpleQueue[bytes | None] = queue.SimpleQueue()
         self.reader = threading.Thread(target=self._read, name="speech-worker", daemon=True)
+        self.writer = threading.Thread(target=self._write, name="speech-tasks", daemon=True)
         self.reader.start()
+        self.writer.start()
+
+    def _write(self) -> None:
+        assert self.proc.stdin is not None
+        try:
+            while (data := self.outbox.get()) is not None:
+                self.proc.stdin.write(data)
+                self.proc.stdin.flush()
+            self.proc.stdin.close()
+        except (OSError, ValueError):
+            self._fail("the speech worker's pipe closed")
+
+    def _fail(self, why: str) -> None:
+        with self.lock:
+            self.broken = True
+            while self.pending:
+                self.pending.popleft().set_exception(RuntimeError(why))
 
     def _read(self) -> None:
         assert self.proc.stdout is not None
@@ -79,34 +108,26 @@ class Worker:
                 else:
                     fut.set_exception(RuntimeError(f"speech worker: {value}"))
         except Exception:
-            with self.lock:
-                self.broken = True
-                while self.pending:
-                    self.pending.popleft().set_exception(RuntimeError("speech worker stopped"))
+            self._fail("speech worker stopped")
 
     def submit(self, fn: Any, *args: Any) -> Future | None:
         key = (fn.__module__, fn.__name__)
         if key not in ALLOWED:
             raise ValueError(f"{key} may not run in the speech worker")
         fut: Future = Future()
+        data = _frame((key, args))
         with self.lock:
             if self.broken or self.proc.poll() is not None:
                 self.broken = True
                 return None
             self.pending.append(fut)
-            try:
-                assert self.proc.stdin is not None
-                _send(self.proc.stdin, (key, args))
-            except (OSError, ValueError):
-                self.pending.pop()
-                self.broken = True
-                return None
+            self.outbox.put(data)
         return fut
 
     def close(self) -> None:
         try:
-            if self.proc.stdin is not None:
-                self.proc.stdin.close()
+            self.outbox.put(None)  # the writer closes stdin after what is queued
+            self.writer.join(timeout=5)
             self.proc.wait(timeout=5)
         except (OSError, subprocess.TimeoutExpired):
             self.proc.kill()
