@@ -5,22 +5,28 @@ N short lines (espeak-ng sentences, 1–3 s, with their transcripts in a manifes
 Ray (a local instance) with 1 and 2 workers. Each run starts from an empty OUTDIR and counts
 from the call to the report (worker start-up included). Anchors:
 
-* throughput: the same items through the job function in a plain loop in this process (what one
-  file at a time costs); ratio = ours / loop;
-* Ray's overhead at 2 workers against the local pool at 2 workers, for the whole run and per
+* throughput, for the whole run and in steady state: the same items through the job function in
+  a plain loop in this process (what one file at a time costs, warmed); ratio = ours / loop;
+* Ray's overhead at 1 and 2 workers against the local pool with as many, for the whole run and per
   item in steady state (the journal's finish times of the middle 80 % of items); anchor: the issue's
   10 % bound; ratio = 10 % / ours;
 * the cost model: steady seconds per item per core (from the 2-worker local run) → hours for 100 000
   lines on K machines of 2 cores (printed; the anchor is the loop on one core).
 
+Every figure carries the 1-minute load average taken right after it: the machine is shared, so
+compare figures taken at a similar load. Workers are warmed (the job's ``warmup``, in the pool's
+initializer / one Ray task a slot) and Ray starts with the minimum (no dashboard, no log
+streaming, a 96 MiB object store, no runtime env).
+
 ratio > 1: we are better. Run: ``uv run --extra cluster python benchmarks/batch.py [--items N]
-[--json]``.
+[--backends local,ray] [--workers 1,2] [--json]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import sys
 import tempfile
@@ -96,42 +102,65 @@ def batch_seconds(manifest: Path, out: Path, workers: int, ray: bool) -> tuple[f
     return seconds, steady
 
 
-def rows(n: int) -> list[dict]:
+def _load() -> float:
+    return round(os.getloadavg()[0], 2)
+
+
+def rows(
+    n: int, backends: tuple[str, ...] = ("local", "ray"), counts: tuple[int, ...] = (1, 2)
+) -> list[dict]:
+    """Every figure, each with the 1-minute load average measured right after its run (the
+    machine is shared: compare figures taken at a similar load)."""
     tmp = Path(tempfile.mkdtemp(prefix="cgvr-bench-batch-"))
     try:
         print(f"making {n} lines…", file=sys.stderr)
         manifest = make_lines(tmp, n)
         loop = loop_seconds(manifest, tmp / "loop")
-        print(f"loop: {loop:.1f} s", file=sys.stderr)
-        runs: dict[tuple[str, int], tuple[float, float]] = {}
-        for backend, ray in (("local", False), ("ray", True)):
-            for workers in (1, 2):
+        loop_load = _load()
+        print(f"loop: {loop:.1f} s (load {loop_load})", file=sys.stderr)
+        runs: dict[tuple[str, int], tuple[float, float, float]] = {}
+        for backend in backends:
+            for workers in counts:
                 try:
-                    runs[backend, workers] = batch_seconds(manifest, tmp / "out", workers, ray)
+                    s, per = batch_seconds(manifest, tmp / "out", workers, backend == "ray")
                 except ImportError:
                     continue
-                s, per = runs[backend, workers]
-                print(f"{backend} ×{workers}: {s:.1f} s, steady {per:.3f} s an item",
-                      file=sys.stderr)  # fmt: skip
+                runs[backend, workers] = (s, per, _load())
+                print(f"{backend} ×{workers}: {s:.1f} s, steady {per:.3f} s an item "
+                      f"(load {runs[backend, workers][2]})", file=sys.stderr)  # fmt: skip
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     loop_rate = n / loop
     out = []
-    for (backend, workers), (s, _per) in runs.items():
+    for (backend, workers), (s, per, load) in runs.items():
         rate = n / s
         out.append({
-            "figure": f"lipsync {n} lines, {backend} {workers} worker(s)",
+            "figure": f"lipsync {n} lines, {backend} ×{workers}, whole run [load {load}]",
             "unit": "items/s",
             "ours": round(rate, 3),
-            "anchor": "one process, one file at a time",
+            "anchor": f"one process, one file at a time [load {loop_load}]",
             "anchor_value": round(loop_rate, 3),
             "ratio": round(rate / loop_rate, 3),
         })  # fmt: skip
-    if ("ray", 2) in runs and ("local", 2) in runs:
-        (ray_s, ray_per), (loc_s, loc_per) = runs["ray", 2], runs["local", 2]
+        out.append({
+            "figure": f"lipsync {n} lines, {backend} ×{workers}, steady state [load {load}]",
+            "unit": "items/s",
+            "ours": round(1.0 / per, 3),
+            "anchor": f"one process, one file at a time [load {loop_load}]",
+            "anchor_value": round(loop_rate, 3),
+            "ratio": round(1.0 / per / loop_rate, 3),
+        })  # fmt: skip
+    for workers in counts:
+        if ("ray", workers) not in runs or ("local", workers) not in runs:
+            continue
+        (ray_s, ray_per, ray_load), (loc_s, loc_per, loc_load) = (
+            runs["ray", workers],
+            runs["local", workers],
+        )
+        load = f"[load {loc_load} / {ray_load}]"
         whole = 100.0 * (ray_s - loc_s) / loc_s
         out.append({
-            "figure": "Ray overhead at 2 workers, whole run incl. Ray start-up (vs local pool)",
+            "figure": f"Ray overhead ×{workers}, whole run incl. Ray start-up {load}",
             "unit": "%",
             "ours": round(whole, 2),
             "anchor": "issue bound",
@@ -140,7 +169,7 @@ def rows(n: int) -> list[dict]:
         })  # fmt: skip
         pct = 100.0 * (ray_per - loc_per) / loc_per
         out.append({
-            "figure": "Ray overhead per item at 2 workers, steady state (vs local pool)",
+            "figure": f"Ray overhead ×{workers} per item, steady state {load}",
             "unit": "%",
             "ours": round(pct, 2),
             "anchor": "issue bound",
@@ -166,15 +195,19 @@ def rows(n: int) -> list[dict]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--items", type=int, default=200)
+    ap.add_argument("--backends", default="local,ray", help="comma-separated: local, ray")
+    ap.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    table = rows(args.items)
+    backends = tuple(b.strip() for b in args.backends.split(",") if b.strip())
+    counts = tuple(int(w) for w in args.workers.split(",") if w.strip())
+    table = rows(args.items, backends, counts)
     if args.json:
         print(json.dumps(table))
         return
-    print(f"{'figure':<60} {'ours':>10} {'anchor':>10} {'ratio':>7}  unit")
+    print(f"{'figure':<72} {'ours':>10} {'anchor':>10} {'ratio':>7}  unit")
     for r in table:
-        print(f"{r['figure']:<60} {r['ours']:>10} {r['anchor_value']:>10} {r['ratio']:>7}  "
+        print(f"{r['figure']:<72} {r['ours']:>10} {r['anchor_value']:>10} {r['ratio']:>7}  "
               f"{r['unit']}")  # fmt: skip
 
 

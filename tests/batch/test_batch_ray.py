@@ -1,11 +1,15 @@
 """The Ray backend on a local instance (num_cpus=2): the same outputs as the local pool, the bad
-file failed alone with its message, and a Ray worker killed mid-item retried."""
+file failed alone with its message, a Ray worker killed mid-item retried, and Ctrl-C (once: the
+running items finish; twice: they stop) with a consistent journal and a re-run that does
+nothing twice."""
 
 from __future__ import annotations
 
 import os
 import signal
 import sqlite3
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -90,3 +94,86 @@ def test_ray_batch_equals_local_and_survives_a_killed_worker(plugin_jobs, tmp_pa
     again = run_batch("test-upper", [str(manifest)], out, workers=2, ray=True)
     assert (again.ran, again.skipped, again.failed_before) == (0, 4, 1)
     assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.upper.txt")} == mtimes
+
+
+def _states(out: Path) -> dict[str, str]:
+    if not (out / JOURNAL_NAME).exists():
+        return {}
+    try:
+        con = sqlite3.connect(out / JOURNAL_NAME, timeout=10)
+        try:
+            return dict(con.execute("SELECT key, state FROM items").fetchall())
+        finally:
+            con.close()
+    except sqlite3.OperationalError:
+        return {}
+
+
+def _wait_for(cond, proc: subprocess.Popen, seconds: float, what: str) -> None:  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        if cond():
+            return
+        assert proc.poll() is None, f"the batch ended before {what}: {proc.communicate()}"
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError(f"timed out waiting for {what}: {proc.communicate()}")
+
+
+def test_ray_ctrl_c_finishes_running_items_then_stops_on_the_second(
+    plugin_jobs, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    """Ctrl-C as a terminal sends it (SIGINT to the whole process group: the driver and the
+    local Ray instance it started): the running items finish and nothing new starts; a second
+    Ctrl-C stops the ones still running. The journal stays consistent and a re-run does nothing
+    twice."""
+    src = tmp_path / "in"
+    src.mkdir()
+    for name in ("a", "b", "c", "d"):
+        (src / f"{name}.txt").write_text(name)
+    release = tmp_path / "release"
+    seconds = {"a": 2, "b": 120, "c": 0.2, "d": 0.2}  # b waits for the release file
+    manifest = tmp_path / "m.csv"
+    manifest.write_text(
+        "input,seconds,until\n" + "".join(f"in/{k}.txt,{v},{release}\n" for k, v in seconds.items())
+    )
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "cgvr", "batch", "test-upper", str(manifest), "-o", str(out),
+           "--workers", "2", "--ray"]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=plugin_jobs, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)  # fmt: skip
+    try:
+        _wait_for(lambda: _pid_of(out, "a") and _pid_of(out, "b"), proc, 300, "a and b to run")
+        os.killpg(proc.pid, signal.SIGINT)  # the first Ctrl-C
+        _wait_for(lambda: _states(out).get("a") == "done", proc, 120, "a to finish")
+        states = _states(out)
+        assert (states["b"], states["c"], states["d"]) == ("running", "pending", "pending")
+        os.killpg(proc.pid, signal.SIGINT)  # the second: b is stopped, not waited for
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err.decode()
+    assert "Traceback" not in err.decode()
+    recs = {r.key: r for r in Journal.read(out).records()}
+    assert {k: r.state for k, r in recs.items()} == {
+        "a": "done",
+        "b": "pending",
+        "c": "pending",
+        "d": "pending",
+    }
+    assert sorted(p.name for p in out.glob("*.upper.txt")) == ["a.upper.txt"]  # b: no half file
+    a_mtime = (out / "a.upper.txt").stat().st_mtime_ns
+
+    release.write_text("")  # b need not wait now
+    # The re-run on the local pool (the journal is the backend's no more than the outputs are;
+    # a re-run on Ray is the test above): a, done before, is not done again.
+    again = subprocess.run(cmd[:-1], env=plugin_jobs, capture_output=True, timeout=400)
+    assert again.returncode == 0, again.stderr.decode()
+    recs = {r.key: r for r in Journal.read(out).records()}
+    assert all(r.state == "done" and r.attempts == 1 for r in recs.values()), recs
+    assert (out / "a.upper.txt").stat().st_mtime_ns == a_mtime  # not done twice
+    assert {p.name: p.read_text() for p in out.glob("*.upper.txt")} == {
+        f"{k}.upper.txt": k.upper() for k in seconds
+    }

@@ -19,11 +19,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from cgvr.batch.worker import WORKER_ENV, execute_item, execute_remote, init_worker
+from cgvr.batch.worker import WORKER_ENV, execute_item, execute_remote, init_worker, ready, warm
 from cgvr.core.errors import CgvrError, InputError, MissingDependencyError
 from cgvr.core.filejobs import FileJob
 
 RAY_CONNECT_TIMEOUT_S = 10.0
+#: Threads of the native libraries in a local worker (unless the user set them).
+THREAD_LIMITS = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "NUMBA_NUM_THREADS": "1",
+}
+#: Tries to start a local Ray instance (each gives the raylet Ray's fixed 30 s to register).
+RAY_START_ATTEMPTS = 3
+#: A local Ray instance's object store: items travel as paths, results are small dicts.
+RAY_OBJECT_STORE_BYTES = 96 << 20
 REMOTE_BYTES_LIMIT = 256 << 20
 
 
@@ -39,6 +50,13 @@ class Task:
     work_dir: Path
     stem: str
     journal: Path
+
+
+def job_module_of(job: FileJob) -> str | None:
+    """The module that declares ``job`` (None for a job not from the registry)."""
+    from cgvr.batch.registry import file_jobs, job_module
+
+    return job_module(job.name) if file_jobs().get(job.name) is job else None
 
 
 class WorkerDied(Exception):
@@ -79,15 +97,42 @@ class LocalBackend:
 
     name = "local"
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, job: str | None = None, module: str | None = None) -> None:
         self.workers = workers
-        self.capacity = workers
+        # One item queued behind each running one, so that a worker that finishes starts its
+        # next item at once instead of waiting for the driver to journal the last and submit.
+        self.capacity = 2 * workers
+        self._job = (job, module)
         self._ctx = multiprocessing.get_context("spawn")
-        self._pool = self._new_pool()
         self._procs: dict[int, multiprocessing.process.BaseProcess] = {}
+        self._pool = self._new_pool()
 
     def _new_pool(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=init_worker)
+        """A pool whose workers all start at once and warm the job (imports, models) in their
+        initializer, in parallel, while the driver journals and submits the first items."""
+        pool = ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=init_worker,
+                                   initargs=self._job)  # fmt: skip
+        before = {p.pid for p in multiprocessing.active_children()}
+        # One thread a worker for the native libraries (what Ray does for a task of one CPU):
+        # N workers each running a core's worth of BLAS/OpenMP/Numba threads oversubscribe the
+        # cores. Set while the workers spawn (they inherit it before importing NumPy).
+        saved = {k: os.environ.get(k) for k in THREAD_LIMITS}
+        for k, v in THREAD_LIMITS.items():
+            os.environ.setdefault(k, v)
+        try:
+            for _ in range(self.workers):
+                pool.submit(ready)
+        finally:
+            for k, old in saved.items():
+                if old is None:
+                    os.environ.pop(k, None)
+        self._track(before)
+        return pool
+
+    def _track(self, before: set[int | None]) -> None:
+        for p in multiprocessing.active_children():  # the workers this pool just started
+            if p.pid is not None and p.pid not in before:
+                self._procs.setdefault(p.pid, p)
 
     def submit(self, task: Task) -> Future[dict[str, Any]]:
         before = {p.pid for p in multiprocessing.active_children()}
@@ -101,9 +146,7 @@ class LocalBackend:
             died = WorkerDied("the pool lost a worker")
             died.collateral = True  # type: ignore[attr-defined]
             raise died from None
-        for p in multiprocessing.active_children():  # the workers this pool just started
-            if p.pid is not None and p.pid not in before:
-                self._procs.setdefault(p.pid, p)
+        self._track(before)
         return fut
 
     def wait(self, handles: list[Any], timeout: float) -> list[Any]:
@@ -127,6 +170,10 @@ class LocalBackend:
     def reset(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = self._new_pool()
+
+    def cancel(self, handle: Future[dict[str, Any]]) -> bool:
+        """Take back an item that is queued and not started yet (after Ctrl-C)."""
+        return handle.cancel()
 
     def stop_now(self) -> None:
         """Stop every worker at once (second Ctrl-C, or an error in the driver)."""
@@ -182,27 +229,54 @@ class RayBackend:
         if address is None:  # a local instance: workers see the driver's modules (plug-ins too)
             paths = [p for p in sys.path if p and Path(p).is_dir()]
             env_vars["PYTHONPATH"] = os.pathsep.join(paths)
-        env = {"env_vars": env_vars}
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage report at start-up
         if address is not None:
             _check_reachable(address)
             ray.init(address=address, logging_level="ERROR", log_to_driver=False,
-                     runtime_env=env)  # fmt: skip
+                     runtime_env={"env_vars": env_vars})  # fmt: skip
             cpus = float(ray.cluster_resources().get("CPU", workers))
             self.capacity = max(1, int(2 * cpus / max(job.num_cpus, 0.01)))
         else:
+            # The minimum: no dashboard, no log streaming, a small object store (items travel
+            # as paths), and no runtime env: the instance's processes inherit the variables
+            # from this one, so the workers Ray starts with it serve the tasks as they are.
+            saved = {k: os.environ.get(k) for k in env_vars}
+            os.environ.update(env_vars)
             try:
-                ray.init(num_cpus=workers, include_dashboard=False, logging_level="ERROR",
-                         log_to_driver=False, runtime_env=env)  # fmt: skip
-            except Exception as exc:  # Ray's own start-up failures are plain Exceptions
-                raise CgvrError(
-                    f"Ray could not start a local instance ({str(exc).splitlines()[0]}); the "
-                    "machine may be overloaded: try again, or run without --ray"
-                ) from exc
+                for attempt in range(1, RAY_START_ATTEMPTS + 1):
+                    try:
+                        ray.init(num_cpus=workers, include_dashboard=False,
+                                 logging_level="ERROR", log_to_driver=False,
+                                 object_store_memory=RAY_OBJECT_STORE_BYTES)  # fmt: skip
+                        break
+                    except Exception as exc:  # Ray's start-up failures are plain Exceptions
+                        # Ray gives its raylet a fixed 30 s to register; a busy machine can
+                        # take longer, and the next try usually makes it.
+                        if ray.is_initialized():
+                            ray.shutdown()
+                        if attempt == RAY_START_ATTEMPTS:
+                            raise CgvrError(
+                                f"Ray could not start a local instance in {attempt} tries "
+                                f"({str(exc).splitlines()[0]}); the machine may be "
+                                "overloaded: try again, or run without --ray"
+                            ) from exc
+            finally:
+                for k, v in saved.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
             self.capacity = max(1, int(workers / max(job.num_cpus, 0.01)))
         fn = execute_remote if self.remote_mode else execute_item
         self._fn = ray.remote(fn).options(
             num_cpus=job.num_cpus, num_gpus=job.num_gpus, max_retries=0
         )
+        # Warm the workers (imports, models) while the driver submits: one warm-up a slot.
+        module = job_module_of(job)
+        if module is not None:
+            warmer = ray.remote(warm).options(num_cpus=job.num_cpus, num_gpus=job.num_gpus,
+                                              max_retries=0)  # fmt: skip
+            self._warming = [warmer.remote(job.name, module) for _ in range(self.capacity)]
 
     def submit(self, task: Task) -> Any:
         if self.remote_mode:
@@ -245,6 +319,10 @@ class RayBackend:
 
     def reset(self) -> None:
         pass
+
+    def cancel(self, handle: Any) -> bool:
+        """Ray keeps no more items in flight than it runs: nothing queued to take back."""
+        return False
 
     def stop_now(self) -> None:
         self.close()

@@ -13,6 +13,8 @@ import hashlib
 import json
 import os
 import shutil
+import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Mapping, Sequence
@@ -257,14 +259,60 @@ def _execute(
     retries: int,
     progress: ProgressFn | None,
 ) -> None:
+    with _CtrlC() as ctrl_c:
+        _run_items(job, todo, out, journal, rep, workers, backend_name, ray_address, retries,
+                   progress, ctrl_c)  # fmt: skip
+
+
+class _CtrlC:
+    """SIGINT while a batch runs (in the main thread): the first one only counts, and the
+    driver's loop stops between two steps — never between moving an item's outputs in and
+    marking it done; the second raises KeyboardInterrupt at once (stop the workers). Elsewhere
+    (a thread, a custom handler) Ctrl-C stays Python's KeyboardInterrupt."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._old: Any = None
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        self.count += 1
+        if self.count >= 2:
+            raise KeyboardInterrupt
+
+    def __enter__(self) -> _CtrlC:
+        if threading.current_thread() is threading.main_thread():
+            old = signal.getsignal(signal.SIGINT)
+            if old is signal.default_int_handler:
+                self._old = old
+                signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+
+
+def _run_items(
+    job: FileJob,
+    todo: list[PlannedItem],
+    out: Path,
+    journal: Journal,
+    rep: BatchReport,
+    workers: int,
+    backend_name: str,
+    ray_address: str | None,
+    retries: int,
+    progress: ProgressFn | None,
+    ctrl_c: _CtrlC,
+) -> None:
     work_root = out / WORK_FOLDER
     work_root.mkdir(exist_ok=True)
     backend: LocalBackend | RayBackend
+    module = job_module(job.name)
     if backend_name == "ray":
         backend = RayBackend(job, workers, ray_address)
     else:
-        backend = LocalBackend(workers)
-    module = job_module(job.name)
+        backend = LocalBackend(workers, job.name, module)
     queue: deque[PlannedItem] = deque(todo)
     running: dict[Any, PlannedItem] = {}
     resetting = False
@@ -283,6 +331,8 @@ def _execute(
     try:
         try:
             while queue or running:
+                if ctrl_c.count:  # the first Ctrl-C, seen between two steps (never inside one)
+                    raise KeyboardInterrupt
                 while queue and not resetting and not stopping and len(running) < backend.capacity:
                     p = queue.popleft()
                     work = work_root / p.item.stem
@@ -339,7 +389,12 @@ def _execute(
                 for p in running.values():
                     journal.mark_interrupted(p.item.key)
                 raise
+            for handle in list(running):  # queued behind a running item: not started
+                if backend.cancel(handle):
+                    journal.mark_interrupted(running.pop(handle).item.key)
             try:  # let the running items finish, unless Ctrl-C comes again
+                if ctrl_c.count >= 2:  # both came before the loop saw the first
+                    raise KeyboardInterrupt
                 while running:
                     for handle in backend.wait(list(running), timeout=0.5):
                         p = running.pop(handle)
@@ -357,6 +412,7 @@ def _execute(
                 journal.mark_interrupted(p.item.key)
     finally:
         backend.close()
+        journal.release_running([p.item.key for p in todo])  # nothing runs any more
         shutil.rmtree(work_root, ignore_errors=True)
         rep.ran = rep.done + rep.failed
 

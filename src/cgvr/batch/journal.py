@@ -239,6 +239,18 @@ class Journal:
                 (time.time(), key),
             )
 
+    def release_running(self, keys: list[str]) -> int:
+        """Every one of ``keys`` still marked running back to pending, in one transaction: what
+        the driver does once no worker runs anything (a Ctrl-C that came between marking an item
+        running and handing it over leaves no row "running"). Returns how many rows changed."""
+        with self._tx() as con:
+            cur = con.executemany(
+                "UPDATE items SET state = 'pending', pid = NULL, updated = ? WHERE key = ?"
+                " AND state = 'running'",
+                [(time.time(), k) for k in keys],
+            )
+            return cur.rowcount
+
 
 def record_pid(journal_path: str, key: str, pid: int) -> None:
     """Called by a worker when it starts an item (so a crash can be traced to its item)."""

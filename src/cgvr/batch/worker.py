@@ -30,10 +30,39 @@ CHUNK = 1 << 20
 WORKER_ENV = {"CGVR_SPEECH_WORKERS": "0"}
 
 
-def init_worker() -> None:
-    """Pool initializer: Ctrl-C is the driver's to handle (it stops the workers itself)."""
+_warm: dict[tuple[str, str], float] = {}
+
+
+def warm(job_name: str, job_module: str) -> float:
+    """Import the job's module and run its warm-up, once per process; the seconds it took (0
+    when already warm). A failing warm-up is not an error: the item itself reports it."""
+    key = (job_name, job_module)
+    if key in _warm:
+        return 0.0
+    t0 = time.perf_counter()
+    try:
+        job = load_job(job_name, job_module)
+        if job.warmup is not None:
+            job.warmup()
+    except Exception:  # an optimisation only: execute_item gives the item's own message
+        pass
+    _warm[key] = time.perf_counter() - t0
+    return _warm[key]
+
+
+def init_worker(job_name: str | None = None, job_module: str | None = None) -> None:
+    """Pool initializer: Ctrl-C is the driver's to handle (it stops the workers itself); the
+    job is warmed (imports, models) before the worker takes its first item."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ.update(WORKER_ENV)
+    if job_name and job_module:
+        warm(job_name, job_module)
+
+
+def ready() -> int:
+    """A no-op task: submitted once a worker so that the pool starts (and warms) them all at
+    once, while the driver is still planning."""
+    return os.getpid()
 
 
 def file_sha256(path: Path) -> str:
@@ -58,6 +87,8 @@ def execute_item(
     (name, sha256, bytes), ``seconds``, ``worker``, or ``error`` and ``input_error``."""
     if journal_path and key:
         record_pid(journal_path, key, os.getpid())
+    os.environ.update(WORKER_ENV)
+    warm(job_name, job_module)  # a no-op in a warmed worker
     t0 = time.perf_counter()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     work = Path(work_dir)
@@ -117,4 +148,4 @@ def execute_remote(
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-__all__ = ["execute_item", "execute_remote", "file_sha256", "init_worker"]
+__all__ = ["execute_item", "execute_remote", "file_sha256", "init_worker", "ready", "warm"]

@@ -7,15 +7,19 @@ import json
 from pathlib import Path
 from typing import Any
 
+from cgvr.bodyspeech.jobs import JOBS, OUTPUT_PARAMS, bodyspeech_params, generate_bodyspeech
 from cgvr.core.command import add_command, add_group, emit, log
 from cgvr.core.errors import InputError
+from cgvr.core.filejobs import add_file_command
 from cgvr.core.progress import progress_bar
+
+BODYSPEECH = JOBS[0]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = add_command(
+    p = add_file_command(
         subparsers,
-        "bodyspeech",
+        BODYSPEECH,
         _bodyspeech,
         help="speech → gestures + emphatic face on the avatar, one glb (BodySpeech, paper 01)",
         description="The whole BodySpeech system (paper 01 §3): the recording's pitch accents "
@@ -34,49 +38,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  cgvr bodyspeech talk.wav -t 'the words' --gesture-emphasis 0.5 --face-emphasis 0.3\n"
         "  cgvr bodyspeech talk.wav --strength-threshold 0.3 --min-gap 0.2 --timeline t.json\n"
         "  cgvr bodyspeech talk.wav --profile mine.bsprofile -o talk.glb --plot talk.png\n"
-        "  cgvr bodyspeech --sample -o sample.glb  # a generated sentence (espeak-ng)",
+        "  cgvr bodyspeech --sample -o sample.glb  # a generated sentence (espeak-ng)\n\n"
+        "The options are the `bodyspeech` file job's parameters (`cgvr batch bodyspeech` "
+        "takes the same).",
+        input_metavar="audio",
+        input_help="a WAV, FLAC or OGG recording",
+        input_optional=True,
+        omit=OUTPUT_PARAMS,
+        flags={"transcript": ("-t",), "fallback": ("--fallback-recognition",)},
     )
-    p.add_argument("audio", type=Path, nargs="?", help="a WAV, FLAC or OGG recording")
     p.add_argument("--sample", action="store_true", help="use a generated sample sentence")
-    p.add_argument("--transcript", "-t", help="the spoken text, or a UTF-8 text file holding it")
-    p.add_argument(
-        "--profile",
-        type=Path,
-        help="a BodySpeech profile (.bsprofile; also a viseme JSON or a .gmg); default: embedded",
-    )
     p.add_argument(
         "-o", "--output", type=Path, help="the .glb to write (default: AUDIO-bodyspeech.glb here)"
-    )
-    g = p.add_argument_group("synthesis (the paper's Fig. 9 screen)")
-    g.add_argument(
-        "--strength-threshold",
-        type=float,
-        default=None,
-        help="accent candidates: fraction of the strongest nucleus, 0..1 (default 0.45)",
-    )
-    g.add_argument(
-        "--min-gap", type=float, default=None, help="time-difference threshold, s (default 0.3)"
-    )
-    g.add_argument(
-        "--gesture-emphasis", type=float, default=None, help="-1..+1, added to accent strengths"
-    )
-    g.add_argument(
-        "--face-emphasis", type=float, default=None, help="-1..+1, added for the face's vowels"
-    )
-    g.add_argument("--seed", type=int, default=0, help="anticipation times and idle behaviours")
-    g.add_argument("--fps", type=float, default=30.0, help="frames per second of the animation")
-    g.add_argument(
-        "--coarticulation",
-        choices=["linear", "dominance"],
-        default="linear",
-        help="the paper's interpolation, or Cohen-Massaro dominance functions",
-    )
-    g.add_argument("--no-idle", action="store_true", help="no blinks, brows, head motion, yawns")
-    g.add_argument("--no-gestures", action="store_true", help="face only; the body stays at rest")
-    g.add_argument(
-        "--fallback-recognition",
-        action="store_true",
-        help="if the transcript does not fit the audio, use phone recognition instead of failing",
     )
     s = p.add_argument_group("side outputs")
     s.add_argument("--bvh", type=Path, help="the body motion as BVH (CMU-named skeleton)")
@@ -136,31 +109,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     q.add_argument("-o", "--output", type=Path, required=True)
 
 
-def _params(args: argparse.Namespace) -> Any:
-    from cgvr.bodyspeech.pipeline import BodySpeechParams
-
-    d = BodySpeechParams()
-    return BodySpeechParams(
-        strength_threshold=(
-            d.strength_threshold if args.strength_threshold is None else args.strength_threshold
-        ),
-        min_gap=d.min_gap if args.min_gap is None else args.min_gap,
-        gesture_emphasis=0.0 if args.gesture_emphasis is None else args.gesture_emphasis,
-        face_emphasis=0.0 if args.face_emphasis is None else args.face_emphasis,
-        seed=args.seed,
-        fps=args.fps,
-        coarticulation=args.coarticulation,
-        idle=not args.no_idle,
-        gestures=not args.no_gestures,
-    ).checked()
-
-
 def _check_out(path: Path | None, suffix: str, what: str) -> None:
     if path is not None and path.suffix.lower() != suffix:
         raise InputError(f"{what} must end in {suffix}, got {path.name}")
 
 
-def _bodyspeech(args: argparse.Namespace) -> None:
+def _bodyspeech(args: argparse.Namespace, job_params: dict[str, Any]) -> None:
     from cgvr.bodyspeech.export import (
         write_audio_beside,
         write_bodyspeech_bvh,
@@ -169,18 +123,18 @@ def _bodyspeech(args: argparse.Namespace) -> None:
         write_timeline,
         write_timeline_png,
     )
-    from cgvr.bodyspeech.pipeline import generate, resolve_profile
+    from cgvr.bodyspeech.pipeline import resolve_profile
     from cgvr.core.io import existing_file
-    from cgvr.speech.cli import SAMPLE_TEXT, read_transcript
+    from cgvr.speech.cli import SAMPLE_TEXT
 
-    if args.audio is None and not args.sample:
+    if args.input is None and not args.sample:
         raise InputError("give an AUDIO file (WAV, FLAC or OGG), or --sample")
-    if args.audio is not None and args.sample:
+    if args.input is not None and args.sample:
         raise InputError("give an AUDIO file or --sample, not both")
-    params = _params(args)
+    bodyspeech_params(job_params)
     out = args.output
     if out is None:
-        stem = "sample" if args.sample else args.audio.stem
+        stem = "sample" if args.sample else args.input.stem
         out = Path(f"{stem}-bodyspeech.glb")
     _check_out(out, ".glb", "-o")
     _check_out(args.bvh, ".bvh", "--bvh")
@@ -190,8 +144,7 @@ def _bodyspeech(args: argparse.Namespace) -> None:
     for p in (out, args.bvh, args.face_csv, args.timeline, args.plot):
         if p is not None and not p.resolve().parent.is_dir():
             raise InputError(f"cannot write {p}: folder {p.parent} does not exist")
-    transcript = read_transcript(args.transcript)
-    profile = resolve_profile(args.profile)
+    profile = resolve_profile(job_params["profile"] or None)
     for note in profile.notes:
         log(f"note: {note}")
     with progress_bar("bodyspeech") as bar:
@@ -199,14 +152,15 @@ def _bodyspeech(args: argparse.Namespace) -> None:
             from cgvr.speech import synthesize
 
             syn = synthesize(SAMPLE_TEXT)
-            result = generate(syn.audio, transcript or SAMPLE_TEXT, profile, params,
-                              sample_rate=syn.sample_rate, progress=bar)  # fmt: skip
+            result = generate_bodyspeech(
+                syn.audio, job_params, profile, bar, sample_rate=syn.sample_rate,
+                transcript=job_params["transcript"] or SAMPLE_TEXT,
+            )  # fmt: skip
             result.analysis.audio = "sample.wav"
             source = None
         else:
-            source = existing_file(args.audio)
-            result = generate(source, transcript, profile, params, progress=bar,
-                              fallback_to_recognition=args.fallback_recognition)  # fmt: skip
+            source = existing_file(args.input)
+            result = generate_bodyspeech(source, job_params, profile, bar)
         write_bodyspeech_glb(out, result)
     audio_copy = write_audio_beside(out, result, source)
     written = {"glb": out, "audio": audio_copy}

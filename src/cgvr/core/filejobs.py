@@ -2,8 +2,12 @@
 
 Each system declares its file commands once, in its own ``cgvr.<system>.jobs`` module, as
 :class:`FileJob` objects listed in a module-level ``JOBS``. ``cgvr batch`` runs them over folders,
-globs and manifests (locally or on Ray) and the system's own command builds its options from the
-same :class:`Param` list, so the two cannot drift apart.
+globs and manifests (locally or on Ray), and the system's own single-file command is built from
+the same job by :func:`add_file_command`: one option per :class:`Param` (type, default, help,
+range, choices), checked by the same :meth:`Param.parse` and :meth:`FileJob.read_text_params` as
+the batch checks them, so the two cannot drift apart. A command's extras that are not the
+job's (``-o`` naming the output, ``--plot``, ``--sample``) are declared next to it; the work
+itself is the job module's functions, which the job's ``run`` and the command's handler share.
 
 A job's ``run(input_path, params, out_stem, progress)`` writes its outputs next to ``out_stem``
 (``out_stem`` + a suffix, e.g. ``talk`` → ``talk.accents.json``), each atomically, and returns
@@ -20,10 +24,16 @@ from pathlib import Path
 from typing import Any
 
 from cgvr.core.errors import InputError
+from cgvr.core.io import read_text_limited
 from cgvr.core.progress import ProgressFn
 
 ParamType = type[int] | type[float] | type[str] | type[bool]
 RunFn = Callable[[Path, dict[str, Any], Path, ProgressFn | None], list[Path]]
+
+#: A text-or-file parameter names a file of at most this size (a transcript, say).
+TEXT_PARAM_LIMIT = 16 << 20
+#: A text-or-file value with one of these suffixes and no space is a file name, even when missing.
+TEXT_SUFFIXES = frozenset({".txt", ".lab"})
 
 _TRUE = {"1", "true", "yes", "on"}
 _FALSE = {"0", "false", "no", "off"}
@@ -113,6 +123,9 @@ class FileJob:
     num_gpus: float = 0.0
     system: str = ""
     notes: str = ""
+    #: Run once in each batch worker before its first item (imports, models, caches), so that
+    #: start-up is paid while the driver plans and not by the first item of every worker.
+    warmup: Callable[[], None] | None = None
     _by_name: dict[str, Param] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -163,10 +176,9 @@ class FileJob:
             except OSError:
                 is_file = False
             if is_file:
-                try:
-                    out[p.name] = path.read_text(encoding="utf-8").strip()
-                except (OSError, UnicodeDecodeError) as exc:
-                    raise InputError(f"{path}: cannot read {p.name} as UTF-8 text: {exc}") from None
+                out[p.name] = read_text_limited(path, TEXT_PARAM_LIMIT, what=p.name).strip()
+            elif path.suffix.lower() in TEXT_SUFFIXES and " " not in value:
+                raise InputError(f"{value}: no such {p.name} file; check the path")
         return out
 
     def output_names(self, stem: str, params: dict[str, Any]) -> list[str]:
@@ -181,31 +193,140 @@ class FileJob:
         return any(name.endswith(s) for s in self.input_suffixes)
 
 
-def add_param_arguments(parser: argparse.ArgumentParser, params: Sequence[Param]) -> None:
-    """Add one command-line option per parameter (the single-file command's view of a job)."""
+#: A file command's handler: the parsed arguments and the job's parameters, resolved and checked.
+FileHandler = Callable[[argparse.Namespace, dict[str, Any]], int | None]
+
+
+def _param_help(p: Param) -> str:
+    bits = []
+    if p.default is not None and p.type is not bool and p.default != "":
+        bits.append(f"default: {p.default}")
+    if p.minimum is not None:
+        bits.append(f"min {p.minimum:g}")
+    if p.maximum is not None:
+        bits.append(f"max {p.maximum:g}")
+    if p.type is bool:
+        bits.append("default: on" if p.default else "default: off")
+    return p.help + (f" ({', '.join(bits)})" if bits else "")
+
+
+def add_param_arguments(
+    parser: argparse.ArgumentParser,
+    params: Sequence[Param],
+    *,
+    flags: Mapping[str, Sequence[str]] | None = None,
+    negations: Mapping[str, str] | None = None,
+) -> None:
+    """One command-line option per parameter (``min_gap`` → ``--min-gap``; a bool gets
+    ``--x/--no-x``), with ``flags`` as extra spellings (``{"transcript": ("-t",)}``) and
+    ``negations`` as extra switches that turn a bool off (``{"recognize": "--no-phones"}``).
+
+    An option not given stays absent from the namespace (``argparse.SUPPRESS``), so a handler
+    can tell "left at the default" from "given" (:func:`given`)."""
+    flags = flags or {}
+    negations = negations or {}
     for p in params:
+        names = [p.option, *flags.get(p.name, ())]
         if p.type is bool:
-            parser.add_argument(
-                p.option,
-                dest=p.name,
-                action=argparse.BooleanOptionalAction,
-                default=p.default,
-                help=p.help,
-            )
-        else:
-            parser.add_argument(
-                p.option,
-                dest=p.name,
-                type=p.type,
-                default=p.default,
-                choices=p.choices,
-                help=p.help,
-            )
+            parser.add_argument(*names, dest=p.name, action=argparse.BooleanOptionalAction,
+                                default=argparse.SUPPRESS, help=_param_help(p))  # fmt: skip
+            if p.name in negations:
+                parser.add_argument(negations[p.name], dest=p.name, action="store_false",
+                                    default=argparse.SUPPRESS,
+                                    help=f"the same as --no-{p.option[2:]}")  # fmt: skip
+            continue
+        parser.add_argument(
+            *names,
+            dest=p.name,
+            type=p.type,
+            choices=p.choices,
+            default=argparse.SUPPRESS,
+            metavar=None if p.choices else p.name.upper().split("_")[-1],
+            help=_param_help(p),
+        )
 
 
-def params_from_args(args: argparse.Namespace, params: Sequence[Param]) -> dict[str, Any]:
-    """The values :func:`add_param_arguments` parsed, checked as the batch checks them."""
-    return {p.name: p.parse(getattr(args, p.name)) for p in params}
+def given(args: argparse.Namespace, name: str) -> bool:
+    """Whether the option of parameter ``name`` was on the command line."""
+    return name in vars(args)
 
 
-__all__ = ["FileJob", "Param", "add_param_arguments", "params_from_args"]
+def params_from_args(
+    args: argparse.Namespace, job: FileJob, params: Sequence[Param] | None = None
+) -> dict[str, Any]:
+    """The job's parameters from a command line, checked exactly as ``cgvr batch`` checks them:
+    defaults overridden by the options given (:meth:`FileJob.resolve`, the message naming the
+    parameter and its option), then text-or-file values read and paths resolved against the
+    current folder (:meth:`FileJob.read_text_params`, as batch does for inputs not from a
+    manifest)."""
+    out = job.defaults()
+    for p in params if params is not None else job.params:
+        if given(args, p.name):
+            out[p.name] = p.parse(getattr(args, p.name), p.option)
+    return job.read_text_params(out, Path.cwd())
+
+
+def add_file_command(
+    subparsers: argparse._SubParsersAction,
+    job: FileJob,
+    handler: FileHandler,
+    *,
+    name: str | None = None,
+    help: str | None = None,
+    description: str = "",
+    input_help: str = "",
+    input_metavar: str = "input",
+    input_optional: bool = False,
+    input_option: str | None = None,
+    omit: Sequence[str] = (),
+    flags: Mapping[str, Sequence[str]] | None = None,
+    negations: Mapping[str, str] | None = None,
+    json_output: bool = True,
+) -> argparse.ArgumentParser:
+    """A system's single-file command built from its :class:`FileJob` (the one definition the
+    command and ``cgvr batch`` share): the input (a positional ``input_metavar``, or the option
+    ``input_option``), one option per parameter (:func:`add_param_arguments`; the ``omit`` ones
+    are set by the command from its own options, e.g. a format taken from ``-o``'s extension),
+    and a handler called as ``handler(args, params)`` with the parameters resolved and checked as
+    batch checks them. The input lands in ``args.input`` (a Path, or None when optional and not
+    given). Returns the parser, for the command-only extras (``-o``, ``--plot``, ``--sample``)."""
+    from cgvr.core.command import add_command
+
+    parser = add_command(
+        subparsers,
+        name or job.name,
+        lambda args: None,
+        help=help or job.summary,
+        description=description or job.summary,
+        json_output=json_output,
+    )
+    kinds = "/".join(s.lstrip(".") for s in job.input_suffixes)
+    text = input_help or f"the input file ({kinds})"
+    if input_option is not None:
+        parser.add_argument(input_option, dest="input", type=Path, default=argparse.SUPPRESS,
+                            metavar=input_metavar.upper(), help=text)  # fmt: skip
+    else:
+        # (an optional positional's default goes through ``type``: None, not SUPPRESS)
+        parser.add_argument("input", type=Path, nargs="?" if input_optional else None,
+                            default=None, metavar=input_metavar, help=text)  # fmt: skip
+    skip = set(omit)
+    shown = [p for p in job.params if p.name not in skip]
+    add_param_arguments(parser, shown, flags=flags, negations=negations)
+
+    def run(args: argparse.Namespace) -> int | None:
+        args.input = getattr(args, "input", None)  # (no "default: None" in the help)
+        return handler(args, params_from_args(args, job, shown))
+
+    parser.set_defaults(handler=run, file_job=job.name)
+    return parser
+
+
+__all__ = [
+    "FileHandler",
+    "FileJob",
+    "Param",
+    "add_file_command",
+    "add_param_arguments",
+    "given",
+    "params_from_args",
+]

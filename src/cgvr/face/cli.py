@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -12,16 +11,20 @@ import numpy as np
 
 from cgvr.core.command import add_command, add_group, emit, log
 from cgvr.core.errors import InputError
+from cgvr.core.filejobs import add_file_command, given
 from cgvr.core.io import write_bytes_atomic, write_text_atomic
 from cgvr.core.progress import progress_bar
+from cgvr.face.jobs import JOBS, check_params, copy_beside, lipsync_animation, write_lipsync
+
+LIPSYNC = JOBS[0]
 
 _EXT = {".json": "json", ".tsv": "tsv", ".xml": "xml", ".dat": "dat", ".csv": "csv", ".glb": "glb"}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = add_command(
+    p = add_file_command(
         subparsers,
-        "lipsync",
+        LIPSYNC,
         _lipsync,
         help="lip sync from speech: Rhubarb TSV/JSON/XML/DAT, per-frame CSV, or a glb",
         description="Facial animation from a recording (BodySpeech §3.3.3): timed phones become "
@@ -29,7 +32,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "on a pitch accent are opened more or less by the accent's strength (Fig. 7).\n\n"
         "formats: json/tsv/xml/dat are Rhubarb Lip Sync's (A–H, X = silence), so Rhubarb "
         "integrations read them; csv = per-frame morph weights (ARKit names); weights = the "
-        "same as JSON with Oculus viseme curves; glb = the generated face with the animation.\n\n"
+        "same as JSON with Oculus viseme curves; glb = the generated face with the animation."
+        "\n\nThe options are the `lipsync` file job's parameters (`cgvr batch lipsync` takes "
+        "the same).\n\n"
         "examples:\n"
         "  cgvr lipsync talk.wav --transcript talk.txt -o talk.tsv\n"
         "  cgvr lipsync talk.wav -t 'hello there' --format json\n"
@@ -37,33 +42,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  cgvr lipsync talk.wav --textgrid talk.TextGrid -o talk.csv --preview talk.png\n"
         "  cgvr lipsync talk.wav -t talk.txt -o talk.json --preview talk.mp4\n"
         "  cgvr lipsync --sample -o sample.glb",
-    )
-    p.add_argument("audio", type=Path, nargs="?", help="a WAV, FLAC or OGG recording")
-    p.add_argument("--transcript", "-t", help="the spoken text, or a UTF-8 text file holding it")
-    p.add_argument(
-        "--textgrid", type=Path, help="take the phones from this TextGrid's 'phones' tier"
+        input_metavar="audio",
+        input_help="a WAV, FLAC or OGG recording",
+        input_optional=True,
+        flags={"transcript": ("-t",), "format": ("-f",)},
     )
     p.add_argument("--sample", action="store_true", help="use a generated sample sentence")
-    p.add_argument("--format", "-f", choices=["json", "tsv", "xml", "dat", "csv", "weights", "glb"])
     p.add_argument("-o", "--output", type=Path, help="output file (format from its extension)")
-    p.add_argument("--fps", type=float, default=30.0, help="frames per second of the weights")
-    p.add_argument(
-        "--face-emphasis",
-        type=float,
-        default=0.0,
-        help="added to every accent strength, -1..+1 (the paper's face slider)",
-    )
-    p.add_argument(
-        "--method",
-        choices=["linear", "dominance"],
-        default="linear",
-        help="coarticulation: the paper's interpolation, or Cohen–Massaro dominance",
-    )
-    p.add_argument("--blend", type=float, default=0.08, help="linear transition length (s)")
-    p.add_argument("--profile", type=Path, help="a viseme profile JSON (see `cgvr face profile`)")
-    p.add_argument("--no-idle", action="store_true", help="no blinks, brows, head motion, yawns")
-    p.add_argument("--seed", type=int, default=0, help="seed of the idle behaviours")
-    p.add_argument("--dat-fps", type=float, default=24.0, help="frame rate of the DAT format")
     p.add_argument(
         "--preview",
         type=Path,
@@ -72,12 +57,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--preview-size", type=int, default=320, help="width = height of the video (pixels)"
-    )
-    p.add_argument(
-        "--model",
-        choices=["avatar", "simple"],
-        default="avatar",
-        help="what the glb and the preview show: the default avatar or the small generated face",
     )
 
     face = add_group(
@@ -161,16 +140,6 @@ def _profile(args: argparse.Namespace) -> None:
         sys.stdout.write(text)
 
 
-def _phones_from_textgrid(path: Path) -> list:
-    from cgvr.speech.textgrid import read_textgrid
-    from cgvr.speech.types import Phone
-
-    tg = read_textgrid(path)
-    if "phones" not in tg.tiers:
-        raise InputError(f"{path}: no 'phones' tier (tiers: {', '.join(tg.tiers) or 'none'})")
-    return [Phone(s, e, lab) for s, e, lab in tg.labelled("phones")]
-
-
 def _video(args: argparse.Namespace, anim, prof, audio: Path | None, syn) -> None:  # type: ignore[no-untyped-def]
     """The --preview .mp4: the avatar's head with the recording (or the sample) muxed in."""
     import tempfile
@@ -186,79 +155,58 @@ def _video(args: argparse.Namespace, anim, prof, audio: Path | None, syn) -> Non
             write_preview_mp4(args.preview, anim, prof, audio, size=args.preview_size, progress=bar)
 
 
-def _lipsync(args: argparse.Namespace) -> None:
-    from cgvr.core.audio import audio_info
-    from cgvr.face.animate import animate_face
-    from cgvr.face.export import export, rhubarb_cues
-    from cgvr.face.profile import load_profile
-    from cgvr.speech.analysis import analyze
-    from cgvr.speech.cli import SAMPLE_TEXT, read_transcript
+def _lipsync(args: argparse.Namespace, params: dict) -> None:
+    from cgvr.face.export import rhubarb_cues
+    from cgvr.speech.cli import SAMPLE_TEXT
 
-    fmt = args.format
-    if fmt is None:
-        fmt = _EXT.get(args.output.suffix.lower(), "tsv") if args.output else "tsv"
+    if not given(args, "format"):
+        params["format"] = _EXT.get(args.output.suffix.lower(), "tsv") if args.output else "tsv"
+    fmt = params["format"]
     if fmt == "glb" and args.output is None:
         raise InputError("--format glb needs -o OUT.glb (a binary file is not printed)")
     if args.preview is not None and args.preview.suffix.lower() not in (".png", ".mp4"):
         raise InputError(f"--preview {args.preview}: give an .mp4 (video) or a .png (sheet)")
     if args.preview is not None and args.preview.suffix.lower() == ".mp4":
-        if args.model != "avatar":
+        if params["model"] != "avatar":
             raise InputError("--preview .mp4 shows the avatar: leave --model at 'avatar'")
         if not 64 <= args.preview_size <= 2048 or args.preview_size % 16:
             raise InputError(
                 f"--preview-size must be a multiple of 16 in 64..2048, got {args.preview_size}"
             )
-    if not -1.0 <= args.face_emphasis <= 1.0:
-        raise InputError(f"--face-emphasis must be in [-1, +1], got {args.face_emphasis}")
-    prof = load_profile(args.profile)
-    transcript = read_transcript(args.transcript)
-    sound = ""
+    check_params(params)
+    if not args.sample and args.input is None:
+        raise InputError("give an AUDIO file (WAV, FLAC or OGG), or --sample")
     with progress_bar("lipsync") as bar:
         if args.sample:
             from cgvr.speech.tts import synthesize
 
             syn = synthesize(SAMPLE_TEXT)
-            analysis = analyze(syn.audio, transcript or SAMPLE_TEXT, sample_rate=syn.sample_rate,
-                               progress=bar)  # fmt: skip
+            analysis, anim, prof = lipsync_animation(
+                (syn.audio, syn.sample_rate), params, bar, params["transcript"] or SAMPLE_TEXT
+            )
             sound = "sample.wav"
         else:
-            if args.audio is None:
-                raise InputError("give an AUDIO file (WAV, FLAC or OGG), or --sample")
-            info = audio_info(args.audio)
-            if info.frames == 0:
-                raise InputError(f"{args.audio}: the recording is empty (0 samples)")
-            sound = str(args.audio)
-            tg_phones = _phones_from_textgrid(args.textgrid) if args.textgrid else None
-            analysis = analyze(args.audio, transcript, recognize=tg_phones is None, progress=bar)
-            if tg_phones is not None:
-                analysis.phones = tg_phones
-                analysis.phones_source = "textgrid"
-        anim = animate_face(
-            analysis, prof, args.fps, args.face_emphasis, method=args.method, blend=args.blend,
-            idle=not args.no_idle, seed=args.seed,
-        )  # fmt: skip
+            analysis, anim, prof = lipsync_animation(args.input, params, bar)
+            sound = str(args.input)
     for w in analysis.notes + anim.warnings:
         log(f"warning: {w}")
-    text = export(
-        anim, fmt, args.output, prof, sound_file=sound, dat_fps=args.dat_fps, model=args.model
-    )
+    text = write_lipsync(anim, prof, params, args.output, sound)
     extra = None
     if fmt == "glb" and not args.sample and args.output is not None:
-        extra = args.output.with_suffix(args.audio.suffix.lower())
-        if extra.resolve() != args.audio.resolve():
-            shutil.copyfile(args.audio, extra)
+        extra = args.output.with_suffix(args.input.suffix.lower())
+        copy_beside(args.input, extra)
     if fmt == "glb" and args.sample and args.output is not None:
         from cgvr.core.audio import save_audio
 
         extra = args.output.with_suffix(".wav")
         save_audio(extra, np.asarray(syn.audio), syn.sample_rate)
     if args.preview and args.preview.suffix.lower() == ".mp4":
-        _video(args, anim, prof, None if args.sample else args.audio, syn if args.sample else None)
+        _video(args, anim, prof, None if args.sample else args.input, syn if args.sample else None)
     elif args.preview:
         used = sorted({v.category for v in anim.visemes})
         names = {v.category: v.name for v in anim.visemes}
         frames = [(names[c], prof.viseme(c)) for c in used]
-        write_bytes_atomic(args.preview, _png(_sheet(frames, prof, args.model)))
+        write_bytes_atomic(args.preview, _png(_sheet(frames, prof, params["model"])))
     cues = rhubarb_cues(anim)
     result = {
         "audio": sound,

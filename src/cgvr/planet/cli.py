@@ -12,8 +12,19 @@ import numpy as np
 
 from cgvr.core.command import add_command, add_group, emit
 from cgvr.core.errors import InputError
+from cgvr.core.filejobs import add_file_command
 from cgvr.core.io import write_bytes_atomic
 from cgvr.core.progress import progress_bar, scaled
+from cgvr.planet.jobs import (
+    JOBS,
+    OUTPUT_PARAMS,
+    build_planet,
+    outputs_of,
+    palette_of,
+    planet_params,
+)
+
+PLANET = JOBS[0]
 
 if TYPE_CHECKING:
     from cgvr.planet.fast import Planet
@@ -62,12 +73,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "midpoint displacement (Willemse & Hawick), seas by area, meshes, maps, renders, and a "
         "predator-prey model on the triangle lattice.",
     )
-    p = add_command(
+    p = add_file_command(
         g,
-        "build",
+        PLANET,
         _build,
+        name="build",
         help="build a planet and write mesh / heightmap / colour map / render",
-        description="Build a fractal planet and write its outputs.\n\n"
+        description="Build a fractal planet and write its outputs. The options are the `planet` "
+        "file job's parameters (`cgvr batch planet` sweeps them over a manifest).\n\n"
         "examples:\n"
         "  # Fig. 9's settings at level 9\n"
         "  cgvr planet build --levels 9 --water 71.113 --variance 0.1 --roughness 0.65 \\\n"
@@ -75,8 +88,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  cgvr planet build --levels 11 -o planet.glb --heightmap h.png --map-width 4096\n"
         "  cgvr planet build --levels 7 --base icosa -o planet.obj -o planet.ply\n"
         "  cgvr planet build --levels 6 --reference --json   # the paper's pointer quad-tree",
+        input_option="--palette",
+        input_metavar="palette",
+        input_help="JSON object of colour bands and thresholds (fields of cgvr.planet.Palette, "
+        'e.g. {"beach_height": 0.05, "forest": [0.1, 0.3, 0.1]})',
+        omit=OUTPUT_PARAMS,
+        flags={"levels": ("-n",), "variance": ("-V",), "roughness": ("-R",)},
     )
-    _add_planet_args(p, levels=8)
     p.add_argument(
         "-o",
         "--output",
@@ -87,18 +105,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--heightmap", type=Path, help="16-bit equirectangular heightmap PNG")
     p.add_argument("--colormap", type=Path, help="equirectangular colour map PNG")
-    p.add_argument(
-        "--map-width", type=int, default=2048, help="width of the maps in pixels (height = width/2)"
-    )
     p.add_argument("--render", type=Path, help="rendered PNG of the globe (CPU rasterizer)")
-    p.add_argument("--render-size", type=int, default=768, help="render size in pixels")
-    p.add_argument("--yaw", type=float, default=30.0, help="view longitude in degrees")
-    p.add_argument("--pitch", type=float, default=20.0, help="view latitude in degrees")
-    p.add_argument(
-        "--no-sea-surface",
-        action="store_true",
-        help="keep the sea floor relief (do not flatten seas)",
-    )
     p.add_argument(
         "--reference",
         action="store_true",
@@ -165,29 +172,15 @@ def _palette(args: argparse.Namespace) -> Palette:
     return Palette(ice_latitude=args.ice_latitude)
 
 
-def _build(args: argparse.Namespace) -> None:
-    from cgvr.planet.params import check_water
-    from cgvr.planet.pipeline import Outputs, generate
-    from cgvr.planet.render import View
-
-    params = _params(args)
-    check_water(args.water)
-    palette = _palette(args)
+def _build(args: argparse.Namespace, params: dict) -> None:
+    p = planet_params(params)
+    palette_of(args.input, params)  # a bad palette is refused before anything is built
     if args.reference:
-        _build_reference(args, params)
+        _build_reference(args, p)
         return
-    outputs = Outputs(
-        meshes=list(args.output),
-        heightmap=args.heightmap,
-        colormap=args.colormap,
-        map_width=args.map_width,
-        render=args.render,
-        render_size=args.render_size,
-        view=View(yaw=args.yaw, pitch=args.pitch),
-        sea_surface=not args.no_sea_surface,
-    )
+    outputs = outputs_of(params, list(args.output), args.heightmap, args.colormap, args.render)
     with progress_bar("planet") as bar:
-        _, _, summary = generate(params, args.water, outputs, palette=palette, progress=bar)
+        summary = build_planet(args.input, params, outputs, bar)
 
     def human() -> str:
         uni = summary["uniformity"]

@@ -11,11 +11,25 @@ from pathlib import Path
 
 import numpy as np
 
-from cgvr.core.audio import audio_info, load_audio, save_audio
-from cgvr.core.command import add_command, add_group, emit, log, to_jsonable
+from cgvr.core.audio import save_audio
+from cgvr.core.command import add_command, add_group, emit, log
 from cgvr.core.errors import InputError
+from cgvr.core.filejobs import add_file_command
 from cgvr.core.io import read_text_limited, write_text_atomic
 from cgvr.core.progress import progress_bar
+from cgvr.speech.jobs import (
+    JOBS,
+    accent_params,
+    accents_document,
+    compute_accents,
+    compute_phones,
+    load_speech,
+    phones_document,
+    write_json,
+    write_phones_textgrid,
+)
+
+ACCENTS, PHONES = (next(j for j in JOBS if j.name == n) for n in ("accents", "phones"))
 
 #: The sentence ``--sample`` speaks (generated with espeak-ng, never a copied recording).
 SAMPLE_TEXT = (
@@ -33,69 +47,48 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "glottal cycles, pitch and intensity (Praat), timed words and phones (pocketsphinx), "
         "and text to speech with exact phoneme times (espeak-ng).",
     )
-    p = add_command(
+    p = add_file_command(
         speech,
-        "accents",
+        ACCENTS,
         _accents,
         help="detect pitch accents (time, strength 0..1, word, vowel)",
         description="Detect pitch accents as in BodySpeech §3.3.1: nuclei of voiced regions "
         "scored by normalized pitch + intensity, a reward before pauses, then the strength "
-        "threshold and the minimum gap.\n\nexamples:\n"
+        "threshold and the minimum gap. The options are the `accents` file job's parameters "
+        "(`cgvr batch accents` takes the same, as --params key=value).\n\nexamples:\n"
         "  cgvr speech accents talk.wav --transcript 'the text that is spoken'\n"
         "  cgvr speech accents talk.wav --transcript talk.txt --json\n"
         "  cgvr speech accents talk.wav --strength-threshold 0.6 --min-gap 0.4 --plot fig5.png\n"
         "  cgvr speech accents --sample --plot sample.png   # a generated sentence",
+        input_metavar="audio",
+        input_help="a WAV, FLAC or OGG recording",
+        input_optional=True,
+        flags={"transcript": ("-t",)},
+        negations={"recognize": "--no-phones"},
     )
-    _audio_args(p)
+    _sample_arg(p)
     p.add_argument("--csv", action="store_true", help="print the accents as CSV")
     p.add_argument("--plot", type=Path, help="draw the paper's Fig. 5 into this PNG")
-    p.add_argument(
-        "--strength-threshold",
-        type=float,
-        default=0.45,
-        help="candidates need this fraction of the maximum strength (0..1)",
-    )
-    p.add_argument(
-        "--min-gap",
-        type=float,
-        default=0.3,
-        help="time-difference threshold (s): of closer accents keep the stronger",
-    )
-    p.add_argument(
-        "--pause-reward",
-        type=float,
-        default=0.3,
-        help="extra strength for the voiced region before a pause",
-    )
-    p.add_argument("--pitch-weight", type=float, default=1.0, help="weight of normalized pitch")
-    p.add_argument(
-        "--intensity-weight", type=float, default=1.0, help="weight of normalized intensity"
-    )
-    p.add_argument(
-        "--pitch-floor", type=float, default=None, help="Hz (default: estimated for the speaker)"
-    )
-    p.add_argument(
-        "--pitch-ceiling", type=float, default=None, help="Hz (default: estimated for the speaker)"
-    )
-    p.add_argument(
-        "--no-phones",
-        action="store_true",
-        help="skip phone recognition when there is no transcript (faster)",
-    )
 
-    p = add_command(
+    p = add_file_command(
         speech,
-        "phones",
+        PHONES,
         _phones,
         help="timed words and phones (forced alignment, or recognition without a transcript)",
         description="Words and phones with start/end times. With a transcript: forced "
         "alignment with pocketsphinx (unknown words get grapheme-to-phoneme pronunciations). "
-        "Without one: phone recognition, which is rougher.\n\nexamples:\n"
+        "Without one: phone recognition, which is rougher. The options are the `phones` file "
+        "job's parameters (`cgvr batch phones` writes STEM.phones.json and STEM.TextGrid)."
+        "\n\nexamples:\n"
         "  cgvr speech phones talk.wav --transcript talk.txt -o talk.TextGrid\n"
         "  cgvr speech phones talk.wav --transcript 'hello there' -o talk.json\n"
         "  cgvr speech phones talk.wav --json          # recognition, no transcript",
+        input_metavar="audio",
+        input_help="a WAV, FLAC or OGG recording",
+        input_optional=True,
+        flags={"transcript": ("-t",)},
     )
-    _audio_args(p)
+    _sample_arg(p)
     p.add_argument(
         "-o", "--output", type=Path, help="write .TextGrid (tiers words, phones; ARPAbet) or .json"
     )
@@ -118,14 +111,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", type=int, default=160, help="speaking rate, words per minute")
 
 
-def _audio_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("audio", type=Path, nargs="?", help="a WAV, FLAC or OGG recording")
-    p.add_argument("--transcript", "-t", help="the spoken text, or a UTF-8 text file holding it")
-    p.add_argument(
-        "--fallback",
-        action="store_true",
-        help="if the transcript does not match, use phone recognition instead",
-    )
+def _sample_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--sample", action="store_true", help="use a generated sample sentence instead of AUDIO"
     )
@@ -143,55 +129,30 @@ def read_transcript(value: str | None) -> str | None:
     return value
 
 
-def _load(args: argparse.Namespace) -> tuple[np.ndarray, int, str | None, str]:
+def _load(args: argparse.Namespace, params: dict) -> tuple[np.ndarray, int, str | None, str]:
+    """The samples, rate, transcript and name the command works on: AUDIO (as the file job
+    loads it) or the generated sample sentence."""
+    transcript = str(params.get("transcript") or "").strip() or None
     if args.sample:
         from cgvr.speech.tts import synthesize
 
         syn = synthesize(SAMPLE_TEXT)
-        transcript = read_transcript(args.transcript) or SAMPLE_TEXT
-        return syn.audio, syn.sample_rate, transcript, "sample (espeak-ng)"
-    if args.audio is None:
+        return syn.audio, syn.sample_rate, transcript or SAMPLE_TEXT, "sample (espeak-ng)"
+    if args.input is None:
         raise InputError("give an AUDIO file (WAV, FLAC or OGG), or --sample")
-    info = audio_info(args.audio)
-    if info.frames == 0:  # an empty recording has no accents: an empty result, not an error
-        return np.zeros(0), info.sample_rate, read_transcript(args.transcript), args.audio.name
-    samples, rate = load_audio(args.audio, mono=True)
-    return samples[:, 0], rate, read_transcript(args.transcript), args.audio.name
+    x, rate = load_speech(args.input)
+    return x, rate, transcript, args.input.name
 
 
-def _params(args: argparse.Namespace):  # type: ignore[no-untyped-def]
-    from cgvr.speech.prosody import AccentParams
-
-    return AccentParams(
-        strength_threshold=args.strength_threshold,
-        min_gap=args.min_gap,
-        pause_reward=args.pause_reward,
-        pitch_weight=args.pitch_weight,
-        intensity_weight=args.intensity_weight,
-        pitch_floor=args.pitch_floor,
-        pitch_ceiling=args.pitch_ceiling,
-    ).checked()
-
-
-def _accents(args: argparse.Namespace) -> None:
-    from cgvr.speech.analysis import analyze
-
+def _accents(args: argparse.Namespace, params: dict) -> None:
     if args.json and args.csv:
         raise InputError("choose one of --json and --csv")
-    params = _params(args)
+    accent_params(params)
     if args.plot is not None and args.plot.suffix.lower() != ".png":
         raise InputError(f"{args.plot}: --plot writes a PNG; give a name ending in .png")
-    x, rate, transcript, name = _load(args)
+    x, rate, transcript, name = _load(args, params)
     with progress_bar("analyzing speech") as bar:
-        result = analyze(
-            x,
-            transcript,
-            params,
-            sample_rate=rate,
-            recognize=not args.no_phones,
-            fallback_to_recognition=args.fallback,
-            progress=bar,
-        )
+        result = compute_accents(x, rate, params, bar, transcript)
     result.audio = name
     if args.plot is not None:
         from cgvr.speech.plot import save_figure
@@ -220,44 +181,25 @@ def _accents(args: argparse.Namespace) -> None:
         ]
         return "\n".join(lines)
 
-    emit(args, result.to_dict(), human)
+    emit(args, accents_document(result), human)
 
 
-def _phones(args: argparse.Namespace) -> None:
-    from cgvr.speech.align import align_phonemes
-    from cgvr.speech.textgrid import write_textgrid
-
+def _phones(args: argparse.Namespace, params: dict) -> None:
     out = args.output
     if out is not None and out.suffix.lower() not in {".textgrid", ".json"}:
         raise InputError(f"{out}: write .TextGrid or .json")
-    x, rate, transcript, name = _load(args)
+    x, rate, transcript, name = _load(args, params)
     with progress_bar("aligning phones") as bar:
-        al = align_phonemes(
-            x, rate, transcript, fallback_to_recognition=args.fallback, progress=bar
-        )
+        al = compute_phones(x, rate, params, bar, transcript)
     duration = len(x) / rate
-    doc = {
-        "audio": name,
-        "duration": round(duration, 4),
-        "source": al.source,
-        "words": [w.to_dict() for w in al.words],
-        "phones": [p.to_dict() for p in al.phones],
-        "g2p_words": al.oov,
-    }
+    doc = phones_document(al, name, duration)
     if al.source.startswith("recognition"):
         log("note: phones from phone recognition without a transcript: rougher than alignment")
     if out is not None:
         if out.suffix.lower() == ".json":
-            write_text_atomic(out, json.dumps(to_jsonable(doc), indent=2) + "\n")
+            write_json(out, doc)
         else:
-            write_textgrid(
-                out,
-                {
-                    "words": [(w.start, w.end, w.text) for w in al.words],
-                    "phones": [(p.start, p.end, p.phone) for p in al.phones],
-                },
-                duration,
-            )
+            write_phones_textgrid(out, al, duration)
         log(f"wrote {out}")
     emit(
         args,
