@@ -184,12 +184,20 @@ def _small_graph():  # type: ignore[no-untyped-def]
     return build_motion_graph([db], GraphParams(threshold=0.3))
 
 
-def annotation_seeds() -> list[bytes]:
+def _annotation_seeds(suffix: str) -> list[bytes]:
     from cgvr.gesture import generate_database, write_annotation
 
     db = generate_database("neutral", duration=8.0, seed=2)
     m = db.motion
-    return [_tmp_bytes(lambda p: write_annotation(p, db.phrases, m.num_frames, m.fps), ".json")]
+    return [_tmp_bytes(lambda p: write_annotation(p, db.phrases, m.num_frames, m.fps), suffix)]
+
+
+def annotation_seeds() -> list[bytes]:
+    return _annotation_seeds(".json")
+
+
+def annotation_csv_seeds() -> list[bytes]:
+    return _annotation_seeds(".csv")
 
 
 def gmg_seeds() -> list[bytes]:
@@ -280,6 +288,8 @@ def targets() -> dict[str, Target]:
         Target("image", ".png", _reader("cgvr.chromakey.media", "read_image"), image_seeds),
         Target("gesture-annotation", ".json", _reader("cgvr.gesture", "read_annotation"),
                annotation_seeds, True),
+        Target("gesture-annotation-csv", ".csv", _reader("cgvr.gesture", "read_annotation"),
+               annotation_csv_seeds, True),
         Target("gmg-profile", ".gmg", _reader("cgvr.gesture", "load_profile"), gmg_seeds),
         Target("bodyspeech-profile", ".bsprofile",
                _reader("cgvr.bodyspeech", "read_bodyspeech_profile"), bsprofile_seeds),

@@ -165,3 +165,25 @@ def test_concurrent_generations_equal_the_one_alone(client: TestClient, wait_job
     with ThreadPoolExecutor(10) as pool:
         got = list(pool.map(one, range(10)))
     assert all(g == want for g in got)
+
+
+def test_annotation_uploads_take_the_documented_json_and_csv(
+    client: TestClient, tmp_path: Path
+) -> None:
+    from cgvr.gesture import default_databases
+    from cgvr.gesture.annotate import write_annotation
+
+    db = default_databases()[0]
+    for suffix in (".json", ".csv"):
+        path = write_annotation(
+            tmp_path / f"db.gestures{suffix}", db.phrases, db.motion.num_frames, db.motion.fps
+        )
+        r = client.post(
+            "/api/bodyspeech/annotation", files={"file": (path.name, path.read_bytes())}
+        )
+        assert r.status_code == 200, r.text
+    bad = b"gesture_id,phase,start,end,apex\nbeat,stroke,ten,20,15\n"
+    r = client.post("/api/bodyspeech/annotation", files={"file": ("db.gestures.csv", bad)})
+    assert r.status_code == 400 and "line" in r.json()["error"]
+    r = client.post("/api/bodyspeech/annotation", files={"file": ("x.csv", b"\x00\x01\x02binary")})
+    assert r.status_code == 415 and "CSV" in r.json()["error"]

@@ -126,3 +126,14 @@ def test_sniff_format_on_real_files(shared_data: Path) -> None:
     assert sniff_format((shared_data / "mocap" / "141_16.bvh").read_bytes()[:64]) == "bvh"
     glb = shared_data / "characters" / "RobotExpressive" / "RobotExpressive.glb"
     assert sniff_format(glb.read_bytes()[:64]) == "glb"
+
+
+def test_sniff_format_knows_csv_text() -> None:
+    from cgvr.core.io import sniff_format
+
+    assert sniff_format(b"# frames: 10\ngesture_id,phase,start,end,apex\nb,stroke,1,5,3\n") == "csv"
+    assert sniff_format("name,height\nAnna Łódź,174\n".encode()) == "csv"
+    assert sniff_format("a,b\n\u00e9".encode()[:-1]) == "csv"  # a character cut at the end
+    assert sniff_format(b"just words, no\x00 table") is None
+    assert sniff_format(b"plain text without commas\n") is None
+    assert sniff_format(b'{"a": 1,\n "b": 2}') == "json"

@@ -176,7 +176,8 @@ def sniff_format(head: bytes) -> str | None:
     """Guess a file's format from its first bytes (at least 64 are best); None if unknown.
 
     Text formats are recognized by their opening keyword: ``HIERARCHY`` (BVH), ``<?xml`` or
-    ``<COLLADA`` (COLLADA), ``{`` or ``[`` (JSON/glTF JSON), ``ply``, and OBJ's statements.
+    ``<COLLADA`` (COLLADA), ``{`` or ``[`` (JSON/glTF JSON), ``ply``, and OBJ's statements;
+    "csv" is UTF-8 text whose first line that is not a ``#`` comment has a comma.
     """
     for magic, offset, name in _MAGIC:
         if head[offset : offset + len(magic)] == magic:
@@ -197,7 +198,22 @@ def sniff_format(head: bytes) -> str | None:
     first = text.split(b"\n", 1)[0].split(b" ", 1)[0]
     if first in {b"v", b"vt", b"vn", b"f", b"o", b"g", b"mtllib", b"#"} and b"\nv " in head:
         return "obj"
+    if _is_csv(text):
+        return "csv"
     return None
+
+
+def _is_csv(text: bytes) -> bool:
+    if b"\0" in text:
+        return False
+    try:
+        lines = text.decode("utf-8").splitlines()
+    except UnicodeDecodeError as exc:  # a character cut at the end of the head is fine
+        if exc.start < len(text) - 3:
+            return False
+        lines = text[: exc.start].decode("utf-8").splitlines()
+    rows = [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
+    return bool(rows) and "," in rows[0] and rows[0].isprintable()
 
 
 __all__ = [

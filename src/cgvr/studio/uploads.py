@@ -55,6 +55,7 @@ KIND_NAMES = {
     "webp": ("WebP", ".webp"),
     "mp4": ("MP4", ".mp4"),
     "webm": ("WebM", ".webm"),
+    "csv": ("CSV", ".csv"),
 }
 #: Other extensions that are fine as they are for a kind.
 _SAME_KIND = {"jpeg": {".jpeg", ".jpg"}, "json": {".json", ".gltf"}, "ogg": {".ogg", ".oga"}}

@@ -166,10 +166,14 @@ async def upload_bvh(file: UploadFile, uploads: Uploads) -> dict[str, Any]:
     }
 
 
+#: What an uploaded gesture annotation may be (typed by content; read by its stored suffix).
+ANNOTATION_KINDS = frozenset({"json", "csv"})
+
+
 @router.post("/annotation")
 async def upload_annotation(file: UploadFile, uploads: Uploads) -> dict[str, Any]:
-    """A gesture annotation file (the documented JSON of cgvr.gesture) for an uploaded BVH."""
-    up = await uploads.receive(file, kinds={"json"}, max_bytes=8 * 1024 * 1024)
+    """A gesture annotation file (cgvr.gesture's documented JSON or CSV) for an uploaded BVH."""
+    up = await uploads.receive(file, kinds=ANNOTATION_KINDS, max_bytes=8 * 1024 * 1024)
     try:
         await run_in_threadpool(_gesture().read_annotation, up.path)
     except BaseException:
@@ -219,7 +223,7 @@ def graph_job(body: GraphRequest, uploads: Uploads, jobs: Jobs) -> dict[str, str
     inputs: list[Path] = []
     for src in body.bvh:
         up = uploads.get(src.upload, kinds={"bvh"})
-        ann = uploads.get(src.annotation, kinds={"json"}) if src.annotation else None
+        ann = uploads.get(src.annotation, kinds=ANNOTATION_KINDS) if src.annotation else None
         pairs.append((up.path.name, ann.path.name if ann else None, up.client_name))
         inputs += [up.path] + ([ann.path] if ann else [])
     av_joints = set(load_avatar().skeleton.names)

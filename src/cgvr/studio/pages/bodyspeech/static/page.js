@@ -107,8 +107,8 @@ $("bs-bvh-upload").append(uploadForm({
 }));
 $("bs-ann-upload").append(uploadForm({
   action: `${API}/annotation`,
-  label: "Its annotation (optional: DB.gestures.json; without it gestures are found automatically)",
-  accept: ".json",
+  label: "Its annotation (optional: DB.gestures.json or .csv; without it gestures are found automatically)",
+  accept: ".json,.csv",
   id: "bs-ann-file",
   submitLabel: "Attach to the last BVH",
   errorBox,
