@@ -136,3 +136,41 @@ def test_the_worker_can_be_turned_off(monkeypatch) -> None:
     assert not workers.enabled(None, 5.0) and workers.enabled(True, 5.0)
     monkeypatch.setenv("CGVR_SPEECH_WORKERS", "0")
     assert not workers.enabled(True, 60.0) and workers.get(None, 60.0) is None
+
+
+def test_long_recognition_is_cut_in_a_pause_and_halved_with_the_worker(shared_data) -> None:
+    """Without a transcript a long recording is cut at its quietest moment near the middle; the
+    first half is what recognizing that half alone gives (up to the decoder's running cepstral
+    mean, which pocketsphinx carries from one utterance to the next), the worker's half is
+    shifted to the recording's time, and together they cover the whole recording in order."""
+    from cgvr.speech.align import (
+        FRAME_RATE,
+        _lock,
+        _pcm16,
+        _quiet_middle,
+        _recognize_pcm,
+        recognize_phones,
+    )
+
+    x, rate = load_audio(shared_data / "speech" / "acoustic_corpus.wav")
+    pcm, duration = _pcm16(x, rate)
+    cut = _quiet_middle(pcm)
+    samples = np.frombuffer(pcm, dtype=np.int16).astype(np.float64)
+    frame = samples[cut * 160 : cut * 160 + 160]
+    n = len(samples) // 160
+    loud = np.sqrt(np.mean(samples[: n * 160].reshape(n, 160) ** 2, axis=1))
+    assert np.sqrt(np.mean(frame**2)) <= np.percentile(loud, 25)  # a pause, not speech
+    assert abs(cut - len(loud) / 2) <= 2 * FRAME_RATE
+    par = recognize_phones(x, rate, parallel=True)
+    with _lock:
+        head = _recognize_pcm(pcm[: cut * 320], 0, duration)
+    first = [p.phone for p in par.phones if p.start < cut / FRAME_RATE]
+    assert difflib.SequenceMatcher(a=[p.phone for p in head], b=first).ratio() > 0.8
+    starts = [p.start for p in par.phones]
+    assert starts == sorted(starts) and par.phones[-1].end <= duration
+    assert any(p.start > duration - 3.0 for p in par.phones)  # the worker's half arrived
+    # a synthetic recording with one silent gap: the cut falls inside it
+    t = np.arange(int(24.0 * 16000)) / 16000
+    tone = 0.3 * np.sin(2 * np.pi * 220 * t) * (np.abs(t - 12.7) > 0.25)
+    cut = _quiet_middle(_pcm16(tone, 16000)[0])
+    assert 12.45 <= cut / FRAME_RATE <= 12.95

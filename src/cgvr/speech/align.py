@@ -232,7 +232,7 @@ def align_phonemes(
         return Alignment([], [], "none")
     if transcript is None or not transcript.strip():
         report(progress, 0.1, "recognizing phones (no transcript)")
-        return recognize_phones(samples, sample_rate)
+        return _recognize(pcm, duration, parallel)
     words = normalize_transcript(transcript)
     if not words:
         raise InputError("the transcript has no words; give the text that is spoken")
@@ -247,7 +247,7 @@ def align_phonemes(
                 raise
             result = None
     if result is None:
-        rec = recognize_phones(samples, sample_rate)
+        rec = _recognize(pcm, duration, parallel)
         rec.source = "recognition (the transcript did not match)"
         return rec
     return result
@@ -533,22 +533,67 @@ def _speech_in_silence(pcm: bytes, phones: list[Phone]) -> float:
     return float((loud & ~covered).sum() / max(loud.sum(), 1))
 
 
-def recognize_phones(samples: np.ndarray, sample_rate: int) -> Alignment:
-    """Phones without a transcript, by pocketsphinx's phone language model (rougher)."""
+def recognize_phones(
+    samples: np.ndarray, sample_rate: int, *, parallel: bool | None = None
+) -> Alignment:
+    """Phones without a transcript, by pocketsphinx's phone language model (rougher).
+
+    A long recording is cut in two at its quietest moment near the middle and the second half
+    is recognized by the worker process (``parallel``, as in :func:`align_phonemes`).
+    """
     pcm, duration = _pcm16(samples, sample_rate)
-    _, _, phone_lm = _model()
+    return _recognize(pcm, duration, parallel)
+
+
+def _recognize(pcm: bytes, duration: float, parallel: bool | None) -> Alignment:
+    from cgvr.speech import workers
+
+    pool = workers.get(parallel, duration)
+    hop = 2 * RECOGNIZER_RATE // FRAME_RATE  # bytes a frame (16-bit samples)
+    cut = _quiet_middle(pcm) if pool is not None else 0
+    fut = workers.submit(pool, _recognize_locked, pcm[cut * hop :], cut, duration)
     with _lock:
-        d = _decoder(allphone=phone_lm, lw=2.0, pip=0.3, beam=1e-20, pbeam=1e-20)
-        _run(d, pcm)
-        phones = []
-        for seg in d.seg():
-            label = strip_stress(seg.word)
-            if label == SILENCE or label.startswith("+") or label in _NOISE:
-                continue
-            phones.append(
-                Phone(_t0(seg.start_frame, duration), _t(seg.end_frame + 1, duration), label)
-            )
+        phones = _recognize_pcm(pcm[: cut * hop] if fut is not None else pcm, 0, duration)
+    if fut is not None:
+        rest = workers.result(fut)
+        if rest is None:  # the worker failed: do it here
+            with _lock:
+                rest = _recognize_pcm(pcm[cut * hop :], cut, duration)
+        phones += rest
     return Alignment([], phones, "recognition")
+
+
+def _quiet_middle(pcm: bytes) -> int:
+    """The quietest 10-ms frame (energy smoothed over 100 ms) within 2 s of the middle: where
+    cutting a recording in two changes least of what the recognizer hears."""
+    hop = RECOGNIZER_RATE // FRAME_RATE
+    x = np.frombuffer(pcm, dtype=np.int16).astype(np.float32)
+    n = len(x) // hop
+    energy = np.convolve((x[: n * hop].reshape(n, hop) ** 2).mean(axis=1), np.ones(10), "same")
+    lo, hi = max(n // 2 - 2 * FRAME_RATE, 1), min(n // 2 + 2 * FRAME_RATE, n - 1)
+    return int(lo + np.argmin(energy[lo:hi]))
+
+
+def _recognize_pcm(pcm: bytes, offset: int, duration: float) -> list[Phone]:
+    """Recognized phones of ``pcm``, which starts at frame ``offset`` of the recording.
+    Callers hold ``_lock``."""
+    _, _, phone_lm = _model()
+    d = _decoder(allphone=phone_lm, lw=2.0, pip=0.3, beam=1e-20, pbeam=1e-20)
+    _run(d, pcm)
+    phones = []
+    for seg in d.seg():
+        label = strip_stress(seg.word)
+        if label == SILENCE or label.startswith("+") or label in _NOISE:
+            continue
+        a, b = offset + seg.start_frame, offset + seg.end_frame + 1
+        phones.append(Phone(_t0(a, duration), _t(b, duration), label))
+    return phones
+
+
+def _recognize_locked(pcm: bytes, offset: int, duration: float) -> list[Phone]:
+    """:func:`_recognize_pcm` for the worker process."""
+    with _lock:
+        return _recognize_pcm(pcm, offset, duration)
 
 
 __all__ = [

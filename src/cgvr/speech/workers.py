@@ -32,6 +32,7 @@ MIN_SECONDS = 20.0
 ALLOWED = {
     ("cgvr.speech.prosody", "extract_prosody"),
     ("cgvr.speech.align", "_align_pieces_locked"),
+    ("cgvr.speech.align", "_recognize_locked"),
 }
 
 
