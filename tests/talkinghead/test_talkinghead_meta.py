@@ -85,6 +85,8 @@ def test_paper_sample_layout_and_precision(shared_data: Path) -> None:
     text = format_meta(model_to_meta(model), precision=2)
     lines = text.splitlines()
     assert lines[0] == "#morph_two_targets.dae"
+    assert lines[1].startswith("version:1 cgvr ")  # the format version (SECURITY.md)
+    lines = [lines[0], *lines[2:]]
     assert lines[1].startswith("object:") and lines[2] == "{"
     assert lines[3].startswith("  vertices:") and lines[4] == "  {"
     assert lines[5].startswith("    0 ") and lines[5].endswith("f,")

@@ -21,6 +21,41 @@ from cgvr.core.errors import FileFormatError, InputError
 from cgvr.core.io import read_text_limited, write_text_atomic
 from cgvr.core.progress import ProgressFn, report
 
+#: The calibration file's format name and the newest version this cgvr reads and writes.
+CALIBRATION_FORMAT = "cgvr-ar-calibration"
+CALIBRATION_VERSION = 1
+
+
+def check_calibration_version(doc: dict, path: str | Path = "calibration") -> int:
+    """A calibration JSON's format version (SECURITY.md, saved files): none (the files
+    written before the field) is version 1; a newer one is refused naming its writer."""
+    fmt = doc.get("format", CALIBRATION_FORMAT)
+    if fmt != CALIBRATION_FORMAT:
+        raise FileFormatError(
+            f"'format' is {str(fmt)[:80]!r}, not {CALIBRATION_FORMAT!r}: not a cgvr calibration",
+            path=path,
+        )
+    version = doc.get("version", 1)
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise FileFormatError(f"'version' must be an integer, got {str(version)[:80]!r}", path=path)
+    if version > CALIBRATION_VERSION:
+        from cgvr import __version__
+
+        by = doc.get("written_by")
+        who = f" ({str(by)[:80]})" if isinstance(by, str) and by else ""
+        raise FileFormatError(
+            f"calibration format version {version} was written by a newer cgvr{who}; this cgvr "
+            f"{__version__} reads versions up to {CALIBRATION_VERSION}: upgrade cgvr to read it",
+            path=path,
+        )
+    if version < 1:
+        raise FileFormatError(
+            f"calibration format version {version} does not exist (versions start at 1); make "
+            "the file again with `cgvr ar calibrate`",
+            path=path,
+        )
+    return version
+
 
 @dataclass(frozen=True)
 class Intrinsics:
@@ -77,7 +112,11 @@ class Intrinsics:
         }
 
     def save(self, path: str | Path) -> None:
-        write_text_atomic(path, json.dumps(self.to_dict(), indent=2) + "\n")
+        from cgvr import __version__
+
+        doc = {"format": CALIBRATION_FORMAT, "version": CALIBRATION_VERSION,
+               "written_by": f"cgvr {__version__}", **self.to_dict()}  # fmt: skip
+        write_text_atomic(path, json.dumps(doc, indent=2) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> Intrinsics:
@@ -85,6 +124,8 @@ class Intrinsics:
         text = read_text_limited(path, 1 << 20, what="calibration JSON")
         try:
             d = json.loads(text)
+            if isinstance(d, dict):
+                check_calibration_version(d, path)
             K = np.asarray(d["camera_matrix"], dtype=np.float64)
             w, h = int(d["width"]), int(d["height"])
             dist = tuple(float(x) for x in d.get("dist_coeffs", []))
@@ -300,12 +341,15 @@ def calibrate_from_frames(
 
 
 __all__ = [
+    "CALIBRATION_FORMAT",
+    "CALIBRATION_VERSION",
     "Calibration",
     "Intrinsics",
     "OneEuro",
     "Pose",
     "PoseFilter",
     "calibrate_from_frames",
+    "check_calibration_version",
     "plane_points",
     "pose_from_homography",
     "project",

@@ -16,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from cgvr.core.errors import InputError
+from cgvr.core.errors import InputError, TooLargeError
 from cgvr.core.io import existing_file
 
 
@@ -162,8 +162,17 @@ def write_video(path: str | Path, frames: list[np.ndarray], fps: float = 30.0) -
 def read_image(path: str | Path) -> np.ndarray:
     """A BGR image from PNG/JPEG/BMP/WebP…; :class:`InputError` if it does not decode."""
     p = existing_file(path)
-    data = np.fromfile(str(p), dtype=np.uint8)
-    img = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    try:
+        data = np.fromfile(str(p), dtype=np.uint8)
+        img = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+    except MemoryError:  # a header that claims a huge size (as fuzz/regressions/image/)
+        raise TooLargeError(
+            f"{p}: decoding this image needs more memory than there is (a damaged file, or "
+            "one that claims a huge size); give a smaller or undamaged PNG or JPEG"
+        ) from None
+    except cv2.error as exc:  # e.g. a header over OpenCV's pixel limit
+        kind = TooLargeError if "validateInputImageSize" in exc.msg else InputError
+        raise kind(f"{p}: OpenCV cannot decode this image ({exc.msg.strip()})") from None
     if img is None:
         raise InputError(f"{p}: not an image OpenCV can decode; give a PNG or JPEG file")
     return img

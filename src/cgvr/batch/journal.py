@@ -105,12 +105,21 @@ class Journal:
         try:
             j = cls(path)
             j._con.executescript(_SCHEMA)
-            found = j.meta().get("job")
+            meta = j.meta()
         except sqlite3.DatabaseError as exc:
             raise InputError(
                 f"{path}: not a readable batch journal ({exc}); choose another OUTDIR"
             ) from None
-        if found is not None and found != job:
+        found = meta.get("job")
+        version = meta.get("version", str(SCHEMA_VERSION))
+        if found is not None and version != str(SCHEMA_VERSION) and not force:
+            j.close()
+            raise InputError(
+                f"{path} is a batch journal of format version {version} (this cgvr reads "
+                f"version {SCHEMA_VERSION}): a newer cgvr wrote it; upgrade cgvr, or pass --force "
+                "to start this batch afresh there"
+            )
+        if found is not None and (found != job or version != str(SCHEMA_VERSION)):
             if not force:
                 j.close()
                 raise InputError(

@@ -251,6 +251,43 @@ def profile_bytes(profile: BodySpeechProfile) -> bytes:
     return buf.getvalue()
 
 
+#: A temporary file of :func:`cgvr.core.io.atomic_write` older than this (seconds, by its last
+#: write) is the leftover of a killed save, not a save in progress (one takes milliseconds).
+STALE_PART_SECONDS = 60.0
+
+
+def sweep_stale_parts(
+    folder: str | os.PathLike[str], max_age: float = STALE_PART_SECONDS
+) -> list[Path]:
+    """Remove the ``.<name>.bsprofile.<random>.part`` files a kill -9 left mid-save.
+
+    Only that pattern (what ``atomic_write`` names its temporary beside a profile) and only
+    those whose last write is older than ``max_age`` seconds: a save still running is kept.
+    Returns what was removed; a file that vanishes meanwhile (another sweeper) is skipped.
+    """
+    root = Path(folder)
+    removed: list[Path] = []
+    if not root.is_dir():
+        return removed
+    now = time.time()
+    for p in root.glob(f".*{SUFFIX}.*.part"):
+        try:
+            if p.is_file() and not p.is_symlink() and now - p.stat().st_mtime > max_age:
+                p.unlink()
+                removed.append(p)
+        except FileNotFoundError:
+            continue
+    return removed
+
+
+def list_profile_files(folder: str | os.PathLike[str]) -> list[Path]:
+    """The ``*.bsprofile`` files of a profiles folder, sorted, after sweeping stale ``.part``
+    leftovers (:func:`sweep_stale_parts`): what a listing of saved profiles should show."""
+    root = Path(folder)
+    sweep_stale_parts(root)
+    return sorted(p for p in root.glob(f"*{SUFFIX}") if p.is_file())
+
+
 def save_bodyspeech_profile(
     profile: BodySpeechProfile, path: str | os.PathLike[str]
 ) -> BodySpeechProfile:
@@ -273,6 +310,8 @@ def save_bodyspeech_profile(
             notes=[],
         )
         write_bytes_atomic(target, profile_bytes(saved))
+    with contextlib.suppress(OSError):  # tidying up never fails a save that succeeded
+        sweep_stale_parts(target.parent)
     return saved
 
 
@@ -442,14 +481,17 @@ __all__ = [
     "FORMAT",
     "MIGRATIONS",
     "PROFILE_VERSION",
+    "STALE_PART_SECONDS",
     "SUFFIX",
     "BodySpeechProfile",
     "check_name",
     "default_bodyspeech_profile",
     "graph_to_bytes",
+    "list_profile_files",
     "make_profile",
     "parse_bodyspeech_profile",
     "profile_bytes",
     "read_bodyspeech_profile",
     "save_bodyspeech_profile",
+    "sweep_stale_parts",
 ]

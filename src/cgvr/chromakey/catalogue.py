@@ -24,6 +24,11 @@ from cgvr.core.io import existing_file, read_text_limited, write_text_atomic
 DATA = Path(__file__).parent / "data"
 CATALOGUE = DATA / "artworks.json"
 FORMAT = "cgvr-chromakey-artworks/1"
+#: One artwork record saved on its own (the studio's guided form, :func:`save_artwork`).
+RECORD_FORMAT = "cgvr-chromakey-artwork"
+#: The newest catalogue / record format version this cgvr reads and writes.
+ARTWORK_VERSION = 1
+_FORMATS = ("cgvr-chromakey-artworks", RECORD_FORMAT)
 ID_RE = re.compile(r"^[a-z0-9][a-z0-9-]{0,47}$")
 MAX_IMAGE_PIXELS = 40_000_000
 
@@ -190,12 +195,57 @@ def artwork_from_dict(rec: dict[str, Any], base: Path, where: str = "artwork") -
     return art
 
 
+def _writer() -> str:
+    from cgvr import __version__
+
+    return f"cgvr {__version__}"
+
+
+def check_artwork_version(doc: dict[str, Any], path: Path | str = "artwork") -> int:
+    """The format version of a catalogue or record (SECURITY.md, saved files).
+
+    Catalogues say ``"format": "cgvr-chromakey-artworks/1"`` (the version after the slash),
+    records ``"format": "cgvr-chromakey-artwork", "version": 1``; a file without either (the
+    records written before versions were) is version 1. Newer is refused naming its writer.
+    """
+    fmt = doc.get("format")
+    version: object = doc.get("version", 1)
+    if fmt is not None:
+        name, slash, tail = str(fmt).partition("/")
+        if name not in _FORMATS:
+            raise FileFormatError(
+                f"'format' is {str(fmt)[:80]!r}: not a chroma-key artwork record or catalogue",
+                path=path,
+            )
+        if slash:
+            if not tail.isdigit() or len(tail) > 9:
+                raise FileFormatError(f"'format' {str(fmt)[:80]!r} has no version", path=path)
+            version = int(tail)
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise FileFormatError(f"'version' must be an integer, got {str(version)[:80]!r}", path=path)
+    if version > ARTWORK_VERSION:
+        by = doc.get("written_by")
+        who = f" ({str(by)[:80]})" if isinstance(by, str) and by else ""
+        raise FileFormatError(
+            f"artwork format version {version} was written by a newer cgvr{who}; this "
+            f"{_writer()} reads versions up to {ARTWORK_VERSION}: upgrade cgvr to read it",
+            path=path,
+        )
+    if version < 1:
+        raise FileFormatError(
+            f"artwork format version {version} does not exist (versions start at 1)", path=path
+        )
+    return version
+
+
 def _read_records(path: Path) -> list[dict[str, Any]]:
     text = read_text_limited(path, 4 * 1024 * 1024, what="JSON")
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise FileFormatError(f"not valid JSON: {exc.msg}", path=path, line=exc.lineno) from None
+    if isinstance(doc, dict):
+        check_artwork_version(doc, path)
     if isinstance(doc, dict) and "artworks" in doc:
         recs = doc["artworks"]
     elif isinstance(doc, dict):
@@ -245,16 +295,20 @@ def save_artwork(art_dict: dict[str, Any], folder: Path) -> Path:
     path = folder / f"{art.id}.json"
     rec = {k: v for k, v in art.to_dict().items() if k not in {"width", "height", "cm_per_px"}}
     rec["reference"].pop("pixels", None)
+    rec = {"format": RECORD_FORMAT, "version": ARTWORK_VERSION, "written_by": _writer(), **rec}
     write_text_atomic(path, json.dumps(rec, indent=2) + "\n")
     return path
 
 
 __all__ = [
+    "ARTWORK_VERSION",
     "CATALOGUE",
+    "RECORD_FORMAT",
     "Artwork",
     "Reference",
     "artwork_from_dict",
     "catalogue",
+    "check_artwork_version",
     "list_artworks",
     "load_artwork",
     "save_artwork",

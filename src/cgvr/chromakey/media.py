@@ -36,6 +36,12 @@ def _from_pil(im: object, where: str) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(im, dtype=np.uint8))
 
 
+_NO_MEMORY = (
+    "{what}: decoding this image needs more memory than there is (a damaged file, or one "
+    "whose chunks claim a huge size); use a smaller or undamaged PNG or JPEG"
+)
+
+
 def read_image(path: str | os.PathLike[str]) -> np.ndarray:
     """An image file as RGB uint8 (H, W, 3); FileFormatError when it is not one."""
     from PIL import Image, UnidentifiedImageError
@@ -47,6 +53,8 @@ def read_image(path: str | os.PathLike[str]) -> np.ndarray:
             return _from_pil(im, str(p))
     except Image.DecompressionBombError as exc:
         raise TooLargeError(f"{p}: {exc}; use a smaller image") from None
+    except MemoryError:  # a chunk that claims a huge length (fuzz/regressions/image/)
+        raise TooLargeError(_NO_MEMORY.format(what=p)) from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
         raise FileFormatError(f"cannot read this image ({exc}); use PNG or JPEG", path=p) from None
 
@@ -61,6 +69,8 @@ def decode_image(data: bytes, what: str = "image") -> np.ndarray:
             return _from_pil(im, what)
     except Image.DecompressionBombError as exc:
         raise TooLargeError(f"{what}: {exc}; use a smaller image") from None
+    except MemoryError:
+        raise TooLargeError(_NO_MEMORY.format(what=what)) from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
         raise FileFormatError(f"{what} is not a readable PNG or JPEG image ({exc})") from None
 

@@ -160,11 +160,51 @@ _RHUBARB = {
 }  # fmt: skip
 
 
+#: The viseme profile format's name and the newest version this cgvr reads and writes.
+PROFILE_FORMAT = "cgvr-viseme-profile"
+PROFILE_VERSION = 1
+
+
+def writer_tag() -> str:
+    """What a saved file records in ``"written_by"``, so a newer-version refusal names it."""
+    from cgvr import __version__
+
+    return f"cgvr {__version__}"
+
+
+def check_profile_version(doc: dict, errors: type[InputError] = FileFormatError) -> int:
+    """The profile document's format version, checked (SECURITY.md, saved files).
+
+    A missing ``"version"`` is version 1 (the first format; files written before the field
+    was read). A newer version is refused naming what wrote it; there is no older one.
+    """
+    fmt = doc.get("format", PROFILE_FORMAT)
+    if fmt != PROFILE_FORMAT:
+        raise errors(f"'format' is {str(fmt)[:80]!r}, not {PROFILE_FORMAT!r}: not a viseme profile")
+    version = doc.get("version", 1)
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise errors(f"'version' must be an integer, got {str(version)[:80]!r}")
+    if version > PROFILE_VERSION:
+        by = doc.get("written_by")
+        who = f" ({str(by)[:80]})" if isinstance(by, str) and by else ""
+        raise errors(
+            f"viseme profile format version {version} was written by a newer cgvr{who}; "
+            f"this {writer_tag()} reads versions up to {PROFILE_VERSION}: upgrade cgvr to read it"
+        )
+    if version < 1:
+        raise errors(
+            f"viseme profile format version {version} does not exist (versions start at 1); "
+            "write the profile again with `cgvr face profile -o`"
+        )
+    return version
+
+
 def default_profile_dict() -> dict:
     """The built-in profile as the JSON document :func:`load_profile` reads."""
     return {
-        "format": "cgvr-viseme-profile",
-        "version": 1,
+        "format": PROFILE_FORMAT,
+        "version": PROFILE_VERSION,
+        "written_by": writer_tag(),
         "blendshapes": list(MOUTH_SHAPES + IDLE_SHAPES),
         "visemes": _default_visemes(),
         "dominance": _default_dominance(),
@@ -237,6 +277,9 @@ def profile_from_dict(doc: dict, *, source: str = "<dict>") -> VisemeProfile:
 
     if not isinstance(doc, dict):
         raise _Err("a viseme profile is a JSON object")
+    check_profile_version(doc, _Err)
+    if "format" not in doc or "version" not in doc:  # an unversioned file is version 1: say so
+        doc = {"format": PROFILE_FORMAT, "version": PROFILE_VERSION, **doc}
     base = default_profile_dict()
     shapes = doc.get("blendshapes", base["blendshapes"])
     if not isinstance(shapes, list) or not shapes or not all(isinstance(s, str) for s in shapes):
@@ -323,9 +366,12 @@ __all__ = [
     "IDLE_SHAPES",
     "MOUTH_SHAPES",
     "OCULUS_VISEMES",
+    "PROFILE_FORMAT",
+    "PROFILE_VERSION",
     "RHUBARB_SHAPES",
     "VOWEL_CATEGORIES",
     "VisemeProfile",
+    "check_profile_version",
     "default_profile",
     "default_profile_dict",
     "is_vowel",

@@ -7,6 +7,7 @@ refuses a build that would not fit, saying how much it needs.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,18 +56,40 @@ def vertex_count(levels: int, base: str = "tetra") -> int:
     return face_count(levels, base) // 2 + 2
 
 
+def _int_text(n: int) -> str:
+    """``n`` for a message; a number too long to print (Python's int-to-str limit) by size."""
+    if abs(n) < 10**30:
+        return f"{n:,}" if abs(n) >= 10_000 else str(n)
+    digits = int(abs(n).bit_length() * math.log10(2)) + 1
+    return f"a {'negative ' if n < 0 else ''}number of about {digits:,} digits"
+
+
+def _faces_text(levels: int, base: str) -> str:
+    """The face count ``F0 * 4**levels``: exact when short, else as a power of ten."""
+    if levels <= 40:
+        return f"{face_count(levels, base):,} faces"
+    if levels < 10**15:
+        exponent = math.log10(BASE_FACES[base]) + levels * math.log10(4)
+        whole = math.floor(exponent)
+        mantissa = 10 ** (exponent - whole)
+        return f"about {mantissa:.2f}·10^{whole:,} faces ({BASE_FACES[base]}·4^{_int_text(levels)})"
+    return f"{BASE_FACES[base]}·4^levels faces"
+
+
 def check_params(
     levels: object, variance: object, roughness: object, seed: object, base: object
 ) -> None:
     """Raise :class:`InputError` naming the first bad parameter and its allowed range."""
     if not isinstance(levels, int) or isinstance(levels, bool):
-        raise InputError(f"levels must be an integer, got {levels!r}")
+        raise InputError(f"levels must be an integer, got {levels!r}"[:300])
     if levels < 1:
-        raise InputError(f"levels must be at least 1 (Algorithm 2 requires N >= 1), got {levels}")
+        raise InputError(
+            f"levels must be at least 1 (Algorithm 2 requires N >= 1), got {_int_text(levels)}"
+        )
     if levels > MAX_LEVELS:
         raise TooLargeError(
-            f"levels {levels} is beyond the supported maximum {MAX_LEVELS} "
-            f"({face_count(levels, 'tetra'):,} faces); use {MAX_LEVELS} or fewer"
+            f"levels {_int_text(levels)} is beyond the supported maximum {MAX_LEVELS} "
+            f"({_faces_text(levels, 'tetra')}); use {MAX_LEVELS} or fewer"
         )
     for name, value in (("variance", variance), ("roughness", roughness)):
         if not isinstance(value, int | float) or isinstance(value, bool):

@@ -236,6 +236,12 @@ def _run(args: argparse.Namespace) -> int:
     out = args.output
     if out is not None and out.suffix.lower() not in (".mp4", ".png"):
         raise InputError(f"-o {out}: give a .mp4 (video) or .png (last frame) file name")
+    if out is not None and out.suffix.lower() == ".mp4" and (w % 2 or h % 2):
+        # H.264 (libx264, yuv420p) codes 2x2 chroma blocks: ffmpeg refuses odd frame sizes
+        raise InputError(
+            f"--size {w}x{h}: an .mp4 needs an even width and height (H.264); "
+            f"use --size {w - w % 2}x{h - h % 2}, or write .png frames with --frames"
+        )
     if args.frames is not None:
         args.frames.mkdir(parents=True, exist_ok=True)
     for target in [out, args.state_out]:

@@ -142,7 +142,7 @@ def variant_profile(variants: list[str]) -> dict:
     (the paper's frame-based replacement): every Table-1 viseme shows the ``mouth_<shape>``
     variant of its Preston Blair shape (Fig. 3) at full weight; silence shows the base."""
     from cgvr.face import normalize_phone
-    from cgvr.face.profile import CATEGORY_NAMES
+    from cgvr.face.profile import CATEGORY_NAMES, PROFILE_FORMAT, PROFILE_VERSION, writer_tag
     from cgvr.speech import TABLE1_CATEGORIES
 
     visemes: dict[str, dict] = {}
@@ -151,8 +151,9 @@ def variant_profile(variants: list[str]) -> dict:
         v = f"mouth_{shape}"
         visemes[name] = {"neutral": {v: 1.0} if v in variants else {}}
     return {
-        "format": "cgvr-viseme-profile",
-        "version": 1,
+        "format": PROFILE_FORMAT,
+        "version": PROFILE_VERSION,
+        "written_by": writer_tag(),
         "blendshapes": list(variants),
         "visemes": visemes,
     }

@@ -56,6 +56,15 @@ from cgvr.core.mesh import Material, Mesh, compute_vertex_normals
 
 #: Largest meta-file read (bytes).
 MAX_META_BYTES = 256 * 1024 * 1024
+#: The meta-file/diff format version this cgvr writes (``version:1 cgvr X`` after the
+#: ``#name`` line) and the newest it reads; a file without the line is version 1.
+META_VERSION = 1
+
+
+def _version_line() -> str:
+    from cgvr import __version__
+
+    return f"version:{META_VERSION} cgvr {__version__}"
 
 
 @dataclass
@@ -329,7 +338,7 @@ def _object_lines(o: MetaObject, precision: int | None) -> list[str]:
 def format_meta(meta: MetaModel, precision: int | None = None) -> str:
     """The paper's text form. ``precision`` = decimals (lossy, like the paper's sample);
     None (default) = exact float32."""
-    lines = [f"#{meta.source}"]
+    lines = [f"#{meta.source}", _version_line()]
     for o in meta.objects:
         lines += _object_lines(o, precision)
     return "\n".join(lines) + "\n"
@@ -346,7 +355,7 @@ def diff_meta(
 ) -> str:
     """The variant as a diff against ``base``: only what differs (§2). Vertices/normals that
     moved by more than ``tol`` are listed; objects with other topology are written whole."""
-    lines = [f"#{variant.source}", f"base:{base_name} {base.fingerprint()}"]
+    lines = [f"#{variant.source}", _version_line(), f"base:{base_name} {base.fingerprint()}"]
     names = {o.name for o in base.objects}
     for o in variant.objects:
         if o.name not in names:
@@ -471,6 +480,26 @@ def _read_block(r: _Reader) -> tuple[str, int, int | None, np.ndarray, np.ndarra
     return label, count, (int(changed) if changed is not None else None), ids, vals
 
 
+def _check_version(line: str, r: _Reader) -> int:
+    """``version:N [writer]``: N up to :data:`META_VERSION` reads; a newer one is refused
+    naming what wrote it (there is no older version: files without the line are version 1)."""
+    head, _, writer = line[8:].strip().partition(" ")
+    if not head.isdigit() or len(head) > 9:
+        raise r.err(f"'version:' needs a whole number, found {head[:40]!r}")
+    version = int(head)
+    if version > META_VERSION:
+        who = f" ({writer.strip()[:80]})" if writer.strip() else ""
+        from cgvr import __version__
+
+        raise r.err(
+            f"meta-file format version {version} was written by a newer cgvr{who}; this cgvr "
+            f"{__version__} reads versions up to {META_VERSION}: upgrade cgvr to read it"
+        )
+    if version < 1:
+        raise r.err(f"meta-file format version {version} does not exist (versions start at 1)")
+    return version
+
+
 def parse_meta(text: str, where: str = "<meta>") -> MetaModel:
     """Parse a meta-file or a diff; every defect is a :class:`FileFormatError` with its line."""
     r = _Reader(text, where)
@@ -480,6 +509,10 @@ def parse_meta(text: str, where: str = "<meta>") -> MetaModel:
     meta = MetaModel(first[1:].strip())
     r.i += 1
     s = r.next()
+    if s is not None and s.startswith("version:"):
+        _check_version(s, r)
+        r.i += 1
+        s = r.next()
     if s is not None and s.startswith("base:"):
         parts = s[5:].split()
         if len(parts) != 2:
@@ -617,6 +650,7 @@ def meshes_equal(a: MetaModel, b: MetaModel) -> bool:
 
 __all__ = [
     "MAX_META_BYTES",
+    "META_VERSION",
     "MetaMaterial",
     "MetaModel",
     "MetaObject",

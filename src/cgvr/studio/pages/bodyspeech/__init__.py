@@ -35,6 +35,7 @@ from cgvr.bodyspeech import (
     BodySpeechProfile,
     default_bodyspeech_profile,
     generate,
+    list_profile_files,
     make_profile,
     parse_bodyspeech_profile,
     read_bodyspeech_profile,
@@ -298,7 +299,7 @@ def save_profile(body: SaveRequest, jobs: Jobs) -> dict[str, Any]:
 def list_profiles() -> dict[str, Any]:
     """Every saved profile (the default first); unreadable files are listed with their error."""
     items: list[dict[str, Any]] = [{**_summary(default_bodyspeech_profile()), "builtin": True}]
-    for path in sorted(profiles_dir().glob(f"*{SUFFIX}")):
+    for path in list_profile_files(profiles_dir()):
         try:
             items.append(_summary(read_bodyspeech_profile(path)))
         except InputError as exc:

@@ -223,6 +223,11 @@ class VideoRequest(BaseModel):
 @router.post("/video")
 def video(body: VideoRequest, jobs: Jobs) -> dict[str, str]:
     """Start a job that simulates and renders an MP4 (CPU renderer, progress reported)."""
+    if body.width % 2 or body.height % 2:  # libx264 (yuv420p) codes 2x2 chroma blocks
+        raise InputError(
+            f"an MP4 needs an even width and height (H.264), got {body.width}x{body.height}; "
+            f"use {body.width - body.width % 2}x{body.height - body.height % 2}"
+        )
     params = PlasmaParams()
     cam = Camera(distance=body.distance)
     size = (body.width, body.height)
