@@ -28,11 +28,16 @@ COMMANDS = {
     "planet": ["planet", "build"],
     "lipsync": ["lipsync"],
     "bodyspeech": ["bodyspeech"],
+    "chromakey": ["chromakey", "composite"],
+    "ar-track": ["ar", "track"],
+    "expression": ["expression", "classify"],
 }
 #: The parameters that choose which files the batch writes; the command names the files instead.
 OUTPUT_PARAMS = {
     "planet": ("mesh", "maps", "render"),
     "bodyspeech": ("bvh", "face_csv", "timeline"),
+    "ar-track": ("reference", "video"),  # REFERENCE is positional; -o names the video
+    "expression": ("draw",),  # -o names the drawn picture
 }
 
 
@@ -75,7 +80,16 @@ def test_each_command_is_built_from_its_job() -> None:
     parser = build_parser(
         [
             importlib.import_module(f"cgvr.{m}.cli")
-            for m in ("speech", "collada", "planet", "face", "bodyspeech")
+            for m in (
+                "speech",
+                "collada",
+                "planet",
+                "face",
+                "bodyspeech",
+                "chromakey",
+                "ar",
+                "expression",
+            )
         ]
     )
     jobs = file_jobs()
@@ -239,3 +253,146 @@ def test_bodyspeech(line: Path, tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert Path(f"{c}.glb").read_bytes() == (out / "line.glb").read_bytes()
     assert Path(f"{c}.bvh").read_bytes() == (out / "line.bvh").read_bytes()
     assert Path(f"{c}.wav").read_bytes() == line.read_bytes() == (out / "line.wav").read_bytes()
+
+
+def test_chromakey(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The keyer's options (``--no-guided`` among them) are the job's: the same composite."""
+    photo, clip = tmp_path / "visitor.png", tmp_path / "visitor.mp4"
+    _cli(capsys, "chromakey", "sample", "-o", photo, "--size", "320x240")
+    _cli(capsys, "chromakey", "sample", "-o", clip, "--size", "160x120", "--frames", "3")
+    out = tmp_path / "out"
+    params = {"artwork": "great-wave", "height": "181", "anchor_x": "700", "erode": "1",
+              "guided": "no", "despill": "max"}  # fmt: skip
+    _batch("chromakey", photo, out, params)
+    doc = json.loads(_cli(capsys, "chromakey", "composite", photo, "--artwork", "great-wave",
+                          "--height", "181", "--anchor-x", "700", "--erode", "1", "--no-guided",
+                          "--despill", "max", "-o", tmp_path / "c.png", "--json"))  # fmt: skip
+    assert (tmp_path / "c.png").read_bytes() == (out / "visitor.composite.png").read_bytes()
+    meta = json.loads((out / "visitor.composite.json").read_text())
+    assert doc["placement"] == meta["placement"] and doc["height_cm"] == 181
+    # the default keyer (guided) gives a different matte edge: the option is honoured
+    _cli(capsys, "chromakey", "composite", photo, "--artwork", "great-wave", "--height", "181",
+         "--anchor-x", "700", "--erode", "1", "--despill", "max",
+         "-o", tmp_path / "g.png")  # fmt: skip
+    assert (tmp_path / "g.png").read_bytes() != (tmp_path / "c.png").read_bytes()
+    _batch("chromakey", clip, out, {"height": "170", "max_frames": "2", "temporal": "0.3"})
+    _cli(capsys, "chromakey", "composite", clip, "--height", "170", "--max-frames", "2",
+         "--temporal", "0.3", "-o", tmp_path / "c.mp4")  # fmt: skip
+    assert (tmp_path / "c.mp4").read_bytes() == (out / "visitor.composite.mp4").read_bytes()
+
+
+def _cli_fresh(*argv: str | Path) -> str:
+    """The command in a process of its own, as a batch worker is one (spawned, native libraries
+    single-threaded): for a system whose results depend on the process's history — the AR
+    tracker's FLANN matcher is randomized k-d trees, shared by every match in a process."""
+    import os
+    import subprocess
+    import sys
+
+    from cgvr.batch.backends import THREAD_LIMITS
+
+    env = {**os.environ, **THREAD_LIMITS}
+    done = subprocess.run([sys.executable, "-m", "cgvr", *map(str, argv)], env=env,
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_ar_track(tmp_path: Path) -> None:
+    """REFERENCE VIDEO on the command line, the reference a parameter in the batch: the same
+    poses and annotated video, byte for byte."""
+    import cv2
+
+    from cgvr.ar.synth import poster, synthetic_sequence
+    from cgvr.ar.video import write_video
+
+    ref = poster()
+    cv2.imwrite(str(tmp_path / "cover.png"), ref)
+    seq = list(synthetic_sequence(ref, 6, (320, 240), max_tilt=30, occlusion=0.1))
+    write_video(tmp_path / "clip.mp4", [f.image for f in seq], 30.0)
+    out = tmp_path / "out"
+    params = {"reference": str(tmp_path / "cover.png"), "object": "axes", "fov": "55",
+              "redetect_every": "2", "filter": "no", "max_frames": "5"}  # fmt: skip
+    _batch("ar-track", tmp_path / "clip.mp4", out, params)
+    common = ["ar", "track", tmp_path / "cover.png", tmp_path / "clip.mp4", "--object", "axes",
+              "--fov", "55", "--redetect-every", "2", "--max-frames", "5"]  # fmt: skip
+    doc = json.loads(_cli_fresh(*common, "--no-filter", "-o", tmp_path / "c.mp4",
+                                "--poses", tmp_path / "c.csv", "--json"))  # fmt: skip
+    assert (tmp_path / "c.csv").read_bytes() == (out / "clip.poses.csv").read_bytes()
+    assert (tmp_path / "c.mp4").read_bytes() == (out / "clip.ar.mp4").read_bytes()
+    meta = json.loads((out / "clip.ar.json").read_text())
+    plane = {k: v for k, v in doc["planes"][0].items() if k != "reference"}
+    assert _untimed(plane) == _untimed({k: v for k, v in meta.items() if k in plane})
+    assert doc["intrinsics"] == meta["intrinsics"] and plane["frames"] == 5
+    # the filter option is honoured: the filtered poses differ
+    _cli_fresh(*common, "-o", tmp_path / "f.mp4", "--poses", tmp_path / "f.csv")
+    assert (tmp_path / "f.csv").read_bytes() != (tmp_path / "c.csv").read_bytes()
+
+
+def test_expression(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The same faces, distances and drawn picture; the model options are the job's."""
+    from cgvr.expression import sample_dir
+
+    face = sorted(sample_dir().glob("*_0.jpg"))[3]
+    out = tmp_path / "out"
+    params = {"method": "weighted", "max_faces": "2", "draw": "yes"}
+    _batch("expression", face, out, params)
+    doc = json.loads(_cli(capsys, "expression", "classify", face, "--method", "weighted",
+                          "--max-faces", "2", "-o", tmp_path / "c.png", "--json"))  # fmt: skip
+    stem = face.stem
+    meta = json.loads((out / f"{stem}.expression.json").read_text())
+    assert doc["faces"] == meta["faces"] and doc["size"] == meta["size"]
+    assert doc["file"] == str(face) and meta["file"] == face.name
+    assert (tmp_path / "c.png").read_bytes() == (out / f"{stem}.expression.png").read_bytes()
+    plain = json.loads(_cli(capsys, "expression", "classify", face, "--json"))
+    assert plain["faces"][0]["distances"] != doc["faces"][0]["distances"]  # weighted differs
+    capsys.readouterr()
+    assert main(["expression", "classify", str(face), "--max-faces", "0"]) == 2
+    assert "parameter max_faces (--max-faces): 0 is below the minimum 1" in capsys.readouterr().err
+
+
+def test_add_file_command_leading_positionals_and_many_inputs() -> None:
+    """``leading``: a parameter as a positional before the input (REFERENCE VIDEO), required and
+    checked by Param.parse; ``input_many``: zero or more inputs as a list of Paths."""
+    from cgvr.core.command import ArgumentParser
+    from cgvr.core.filejobs import FileJob, Param, add_file_command
+
+    job = FileJob("t", "a test job", lambda *a: [], (".mp4",), (".out",), (
+        Param("reference", str, "", "the reference"),
+        Param("scale", float, 1.0, "how big", minimum=0.5),
+        Param("count", int, 2, "how many"),
+    ))  # fmt: skip
+    seen: dict[str, Any] = {}
+
+    def handler(args: argparse.Namespace, params: dict[str, Any]) -> None:
+        seen.update(input=args.input, params=params)
+
+    parser = ArgumentParser(prog="t")
+    sub = parser.add_subparsers()
+    add_file_command(sub, job, handler, leading=("reference",), input_optional=True)
+    add_file_command(sub, job, handler, name="many", input_many=True)
+    add_file_command(sub, job, handler, name="two", leading=("count", "scale"))
+
+    def call(*argv: str) -> None:
+        args = parser.parse_args(list(argv))
+        args.handler(args)
+
+    call("t", "ref.png", "clip.mp4", "--scale", "2")
+    assert seen == {"input": Path("clip.mp4"),
+                    "params": {"reference": "ref.png", "scale": 2.0, "count": 2}}  # fmt: skip
+    call("t", "ref.png")
+    assert seen["input"] is None and seen["params"]["reference"] == "ref.png"
+    with pytest.raises(SystemExit):  # the leading positional is required
+        call("t")
+    opts = {o for a in sub.choices["t"]._actions for o in a.option_strings}
+    assert "--reference" not in opts and "--scale" in opts
+    call("two", "7", "0.75", "x.mp4")  # in the order given, typed by the job
+    assert seen["params"] == {"reference": "", "scale": 0.75, "count": 7}
+    with pytest.raises(InputError, match=r"parameter count \(--count\): expected a whole number"):
+        call("two", "seven", "1", "x.mp4")
+    with pytest.raises(InputError, match=r"below the minimum 0\.5"):
+        call("two", "1", "0.1", "x.mp4")
+    call("many", "a.mp4", "b.mp4", "--count", "3")
+    assert seen["input"] == [Path("a.mp4"), Path("b.mp4")] and seen["params"]["count"] == 3
+    call("many")
+    assert seen["input"] == []

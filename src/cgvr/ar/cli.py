@@ -6,12 +6,17 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from cgvr.ar.jobs import JOBS, parse_region, track_capture, tracker_config
 from cgvr.core.command import add_command, add_group, emit, log
 from cgvr.core.errors import InputError
+from cgvr.core.filejobs import add_file_command, given
 from cgvr.core.progress import progress_bar
+
+TRACK = JOBS[0]
 
 
 def _region(text: str) -> tuple[float, float, float, float]:
@@ -22,6 +27,12 @@ def _region(text: str) -> tuple[float, float, float, float]:
     if len(parts) != 4:
         raise argparse.ArgumentTypeError(f"expected x,y,w,h (four numbers), got {text!r}")
     return (parts[0], parts[1], parts[2], parts[3])
+
+
+def _region_text(text: str) -> str:
+    """``--region`` checked as the command line is parsed (the job's parameter is the text)."""
+    _region(text)
+    return text
 
 
 def _pattern(text: str) -> tuple[int, int]:
@@ -44,69 +55,29 @@ def _intrinsics(args: argparse.Namespace, width: int, height: int):
     return Intrinsics.from_fov(width, height, args.fov)
 
 
-def _track(args: argparse.Namespace) -> int:
-    from cgvr.ar.pipeline import PlaneTarget, summary, track_frames, write_poses
-    from cgvr.ar.render import make_object
-    from cgvr.ar.tracker import Tracker, TrackerConfig
-    from cgvr.ar.video import VideoWriter, frames_of, open_camera, open_video, read_image
+def _track(args: argparse.Namespace, params: dict[str, Any]) -> int:
+    from cgvr.ar.pipeline import summary, write_poses
+    from cgvr.ar.video import open_camera, open_video
 
-    if (args.video is None) == (args.camera is None):
+    if (args.input is None) == (args.camera is None):
         raise InputError("give either a VIDEO file or --camera INDEX (not both)")
     if args.camera is None and args.output is None:
         raise InputError("give -o OUT.mp4 for the annotated video (and/or --poses poses.csv)")
-    if args.redetect_every < 0:
-        raise InputError("--redetect-every is a number of frames, 0 or more")
-    cfg = TrackerConfig(
-        use_flow=not args.sift_every_frame,
-        use_roi=not args.sift_every_frame,
-        refine=not args.sift_every_frame,
-        redetect_every=args.redetect_every,
-        filter_pose=not args.no_filter,
-        plane_width=args.plane_width,
-    )
-    specs = [(args.reference, args.region, args.object)]
+    if given(args, "fov") and given(args, "calibration"):
+        raise InputError("give --fov or --calibration, not both (the calibration has the fov)")
+    planes = [(params["reference"], parse_region(params["region"]), params["object"])]
     for extra in args.plane or []:
         img, _, obj = extra.partition(":")
-        specs.append((img, None, obj or "axes"))
-    cap, info = open_camera(args.camera) if args.camera is not None else open_video(args.video)
-    try:
-        intr = _intrinsics(args, info.width, info.height)
-        colors = [(0, 255, 0), (255, 160, 0), (0, 160, 255), (255, 0, 255)]
-        targets = []
-        for k, (img, region, obj) in enumerate(specs):
-            tracker = Tracker(read_image(img), region, intr, cfg, fps=info.fps, name=Path(img).name)
-            targets.append(
-                PlaneTarget(
-                    tracker,
-                    make_object(obj, size=args.object_size, up=args.up),
-                    color=colors[k % 4],
-                )
-            )
-        limit = args.max_frames if args.max_frames else (None if args.camera is None else 300)
-        total = min(info.frames, limit) if info.frames and limit else (info.frames or limit)
-        writer = (
-            VideoWriter(args.output, info.fps, (info.width, info.height)) if args.output else None
+        planes.append((img, None, obj or "axes"))
+    tracker_config(params)  # (bad settings before the camera opens)
+    cap, info = open_camera(args.camera) if args.camera is not None else open_video(args.input)
+    limit = params["max_frames"] or (None if args.camera is None else 300)
+    t0 = time.perf_counter()
+    with progress_bar("Tracking") as bar:
+        results, intr = track_capture(
+            cap, info, planes, params, output=args.output, limit=limit, progress=bar
         )
-        t0 = time.perf_counter()
-        try:
-            with progress_bar("Tracking") as bar:
-                results = track_frames(
-                    frames_of(cap, limit),
-                    targets,
-                    fps=info.fps,
-                    total=total,
-                    sink=writer,
-                    progress=bar,
-                )
-        except BaseException:
-            if writer:
-                writer.abort()
-            raise
-        elapsed = time.perf_counter() - t0
-        if writer:
-            writer.close()
-    finally:
-        cap.release()
+    elapsed = time.perf_counter() - t0
     if not results[0]:
         raise InputError("the video has no frames that decode")
     if args.poses:
@@ -114,12 +85,13 @@ def _track(args: argparse.Namespace) -> int:
         for k, res in enumerate(results[1:], start=2):
             p = Path(args.poses)
             write_poses(p.with_name(f"{p.stem}-{k}{p.suffix}"), res)
+    shown = [args.reference, *(img for img, _, _ in planes[1:])]
     out = {
         "output": args.output,
         "poses": args.poses,
         "fps": len(results[0]) / elapsed if elapsed > 0 else None,
         "intrinsics": intr.to_dict(),
-        "planes": [{"reference": s[0], **summary(r)} for s, r in zip(specs, results, strict=True)],
+        "planes": [{"reference": s, **summary(r)} for s, r in zip(shown, results, strict=True)],
     }
 
     def human() -> str:
@@ -233,66 +205,43 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "  cgvr ar homography graf1.png graf3.png --json\n"
         "  cgvr ar calibrate board.mp4 -o cam.json",
     )
-    p = add_command(
+    p = add_file_command(
         g,
-        "track",
+        TRACK,
         _track,
+        name="track",
         help="track the plane in a video (or a camera) and draw an object on it",
         description="Track the plane of REFERENCE in every frame and write the video with the\n"
         "plane's "
         "outline and the object drawn, and the per-frame homography and pose as CSV\n"
         "(columns frame,time,tracked,h00..h22,rx,ry,rz,tx,ty,tz,inliers; H maps reference px to\n"
         "frame px, r is a Rodrigues rotation, t in plane widths unless --plane-width).\n\n"
+        "The options are the `ar-track` file job's parameters (`cgvr batch ar-track` takes the\n"
+        "same, the reference as --params reference=IMAGE or a manifest column).\n\n"
         "examples:\n"
         "  cgvr ar track cover.png clip.mp4 -o out.mp4\n"
         "  cgvr ar track poster.jpg clip.mp4 --region 40,30,500,380 --object model.glb \\\n"
         "      -o out.mp4 --poses p.csv\n"
         "  cgvr ar track cover.png --camera 0 -o live.mp4 --max-frames 300\n"
         "  cgvr ar track a.png clip.mp4 --plane b.png:cube -o two.mp4   # two planes",
+        leading=("reference",),
+        input_metavar="video",
+        input_help="video file to track in",
+        input_optional=True,
+        omit=("video",),  # the command writes the video when -o names one
     )
-    p.add_argument("reference", help="image of the planar target (PNG/JPEG)")
-    p.add_argument("video", nargs="?", help="video file to track in")
+    for action in p._actions:  # a malformed --region is a usage error, as argparse reports it
+        if action.dest == "region":
+            action.type = _region_text
     p.add_argument("--camera", type=int, help="camera index instead of a video file")
-    p.add_argument(
-        "--region", type=_region, help="the plane in the reference: x,y,w,h (default: whole image)"
-    )
-    p.add_argument("--object", default="cube", help="cube, axes, or an .obj/.glb/.ply file")
-    p.add_argument(
-        "--object-size", type=float, default=0.5, help="object footprint, in plane widths"
-    )
-    p.add_argument("--up", choices=["y", "z"], default="y", help="the mesh file's up axis")
     p.add_argument(
         "--plane",
         action="append",
         metavar="IMAGE[:OBJECT]",
         help="another plane to track (repeatable)",
     )
-    cam = p.add_mutually_exclusive_group()
-    cam.add_argument("--fov", type=float, default=60.0, help="horizontal field of view, degrees")
-    cam.add_argument("--calibration", help="camera JSON from `cgvr ar calibrate`")
-    p.add_argument(
-        "--plane-width", type=float, default=1.0, help="real width of the region (pose units)"
-    )
     p.add_argument("-o", "--output", help="annotated video to write (.mp4, H.264)")
     p.add_argument("--poses", help="poses CSV to write")
-    p.add_argument(
-        "--max-frames", type=int, default=0, help="stop after N frames (0: all; camera: 300)"
-    )
-    p.add_argument(
-        "--redetect-every",
-        type=int,
-        default=30,
-        help="frames between SIFT checks while the plane is tracked by alignment (0: SIFT only "
-        "when the track is lost)",
-    )
-    p.add_argument(
-        "--sift-every-frame",
-        action="store_true",
-        help="the paper's loop only: full SIFT each frame",
-    )
-    p.add_argument(
-        "--no-filter", action="store_true", help="draw with the raw pose (no One-Euro filter)"
-    )
 
     p = add_command(
         g,

@@ -99,9 +99,10 @@ class LocalBackend:
 
     def __init__(self, workers: int, job: str | None = None, module: str | None = None) -> None:
         self.workers = workers
-        # One item queued behind each running one, so that a worker that finishes starts its
-        # next item at once instead of waiting for the driver to journal the last and submit.
-        self.capacity = 2 * workers
+        # No item queued behind a running one: the pool hands queued items to its workers'
+        # call queue at once, where they can no longer be cancelled, and Ctrl-C must leave
+        # everything not yet running for the next run.
+        self.capacity = workers
         self._job = (job, module)
         self._ctx = multiprocessing.get_context("spawn")
         self._procs: dict[int, multiprocessing.process.BaseProcess] = {}

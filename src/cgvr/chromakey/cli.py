@@ -6,12 +6,25 @@ import argparse
 import math
 import re
 import warnings
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
+from cgvr.chromakey.jobs import (
+    CAMERA_PARAMS,
+    JOBS,
+    KEY_PARAMS,
+    calibration,
+    composite_file,
+    is_video,
+    key_settings,
+)
 from cgvr.core.command import add_command, add_group, emit, log
 from cgvr.core.errors import InputError
+from cgvr.core.filejobs import Param, add_file_command, add_param_arguments, given
 from cgvr.core.progress import progress_bar
+
+COMPOSITE = JOBS[0]
 
 EXAMPLES_COMPOSITE = """\
 examples:
@@ -25,141 +38,31 @@ examples:
 
 
 def _key_options(p: argparse.ArgumentParser) -> None:
+    """The keyer's options: the `chromakey` job's keyer parameters (one definition)."""
     g = p.add_argument_group("keyer (all measured from the frame unless given)")
-    g.add_argument(
-        "--method",
-        choices=["distance", "difference"],
-        default="distance",
-        help="soft matte by YCbCr distance to the sheet (OBS-like, with un-mixing), "
-        "or Keylight-style colour difference",
-    )
-    g.add_argument(
-        "--key-color",
-        metavar="RRGGBB",
-        default=None,
-        help="the sheet's colour as hex (default: measured from the frame border)",
-    )
-    g.add_argument(
-        "--similarity",
-        type=float,
-        default=None,
-        help="0–1: distance below which a pixel is sheet (default: from the noise)",
-    )
-    g.add_argument(
-        "--smoothness",
-        type=float,
-        default=None,
-        help="0–1: width of the soft edge above the similarity",
-    )
-    g.add_argument("--spill", type=float, default=1.0, help="despill strength 0–1")
-    g.add_argument(
-        "--despill",
-        choices=["average", "max", "off"],
-        default="average",
-        help="limit the key channel to the average or max of the other two",
-    )
-    g.add_argument("--erode", type=int, default=0, help="shrink the matte by N px (<0 grows)")
-    g.add_argument("--feather", type=float, default=0.0, help="blur the matte edge (sigma, px)")
-    g.add_argument(
-        "--garbage",
-        metavar="X,Y;X,Y;...",
-        default=None,
-        help="garbage-matte polygon in frame pixels: outside it is always sheet",
-    )
-    g.add_argument(
-        "--temporal",
-        type=float,
-        default=None,
-        help="0–1 temporal smoothing of the matte for video (default 0.5 for video)",
-    )
-    g.add_argument(
-        "--no-sharpen",
-        action="store_true",
-        help="keep the matte's hard edges as the chroma (4:2:0) blurred them",
-    )
-    g.add_argument(
-        "--no-guided",
-        action="store_true",
-        help="skip the luma-guided refinement of the edge band (4:2:0 video, JPEG ringing)",
-    )
-    g.add_argument(
-        "--plate-every",
-        type=int,
-        default=4,
-        metavar="N",
-        help="video: re-measure the sheet's clean plate every N frames (1 = every frame)",
-    )
+    add_param_arguments(g, KEY_PARAMS)  # type: ignore[arg-type]
 
 
-def _hex_color(text: str) -> tuple[float, float, float]:
-    m = re.fullmatch(r"#?([0-9a-fA-F]{6})", text.strip())
-    if not m:
-        raise InputError(f"--key-color {text!r} is not a hex colour like 30B040")
-    v = m.group(1)
-    return (int(v[0:2], 16), int(v[2:4], 16), int(v[4:6], 16))
-
-
-def _polygon(text: str) -> tuple[tuple[float, float], ...]:
-    try:
-        pts = tuple(
-            (float(a), float(b))
-            for a, b in (pair.split(",") for pair in text.replace(" ", "").split(";") if pair)
-        )
-    except ValueError:
-        raise InputError(f"--garbage {text!r}: give points as X,Y;X,Y;X,Y") from None
-    if len(pts) < 3 or not all(math.isfinite(c) for p in pts for c in p):
-        raise InputError("--garbage needs at least three finite X,Y points")
-    return pts
+def _params(args: argparse.Namespace, params: tuple[Param, ...]) -> dict[str, Any]:
+    """These parameters from a command line, checked as `cgvr batch` checks them."""
+    return {
+        p.name: p.parse(getattr(args, p.name), p.option) if given(args, p.name) else p.default
+        for p in params
+    }
 
 
 def settings_from_args(args: argparse.Namespace, *, video: bool = False) -> Any:
-    from cgvr.chromakey.keyer import KeySettings
-
-    temporal = args.temporal if args.temporal is not None else (0.5 if video else 0.0)
-    return KeySettings(
-        method=args.method,
-        key_color=_hex_color(args.key_color) if args.key_color else None,
-        similarity=args.similarity,
-        smoothness=args.smoothness,
-        spill=args.spill,
-        despill=args.despill,
-        erode=args.erode,
-        feather=args.feather,
-        garbage=_polygon(args.garbage) if args.garbage else None,
-        temporal=temporal,
-        sharpen=not getattr(args, "no_sharpen", False),
-        guided=not getattr(args, "no_guided", False),
-        plate_every=getattr(args, "plate_every", 4),
-    ).checked()
+    """The keyer's settings from the command's keyer options (see :func:`key_settings`)."""
+    return key_settings(_params(args, KEY_PARAMS), video=video)
 
 
 def _camera_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("measured height (used when --height is not given)")
-    g.add_argument(
-        "--camera-height",
-        type=float,
-        default=None,
-        help="camera's optical centre above the floor, cm",
-    )
-    g.add_argument(
-        "--camera-pitch", type=float, default=None, help="camera tilt below the horizontal, degrees"
-    )
-    g.add_argument(
-        "--camera-vfov", type=float, default=None, help="camera's vertical field of view, degrees"
-    )
+    add_param_arguments(g, CAMERA_PARAMS)  # type: ignore[arg-type]
 
 
 def _calibration(args: argparse.Namespace) -> Any:
-    from cgvr.chromakey.realsize import CameraCalibration
-
-    vals = (args.camera_height, args.camera_pitch, args.camera_vfov)
-    if all(v is None for v in vals):
-        return None
-    if any(v is None for v in vals):
-        raise InputError(
-            "to measure the height give all of --camera-height, --camera-pitch and --camera-vfov"
-        )
-    return CameraCalibration(*vals).checked()  # type: ignore[arg-type]
+    return calibration(_params(args, CAMERA_PARAMS))
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -171,38 +74,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "painting at the painting's real scale (paper 10).\n\n" + EXAMPLES_COMPOSITE,
     )
     p = add_command(group, "artworks", _artworks, help="list the artworks in the catalogue")
-    p = add_command(
+    p = add_file_command(
         group,
-        "composite",
+        COMPOSITE,
         _composite,
+        name="composite",
         help="put the visitor of a green-screen image or video into an artwork",
         description="Key a green-screen image or video and composite the visitor into an "
         "artwork at real size: scale = visitor height / reference height × reference pixels "
         "(the paper's 180 : 174 = 1 : X), soles on the artwork's floor line.\n\n"
-        + EXAMPLES_COMPOSITE,
-    )
-    p.add_argument("input", type=Path, help="green-screen image (.png/.jpg) or video (.mp4 …)")
-    p.add_argument(
-        "--artwork",
-        required=True,
-        help="catalogue id (see `cgvr chromakey artworks`) or an artwork .json file",
-    )
-    p.add_argument(
-        "--height",
-        type=float,
-        default=None,
-        help="visitor height in cm (wins over a measured height)",
-    )
-    p.add_argument(
-        "--anchor-x",
-        type=float,
-        default=None,
-        help="move the visitor along the floor line (artwork pixel column)",
+        "The options are the `chromakey` file job's parameters (`cgvr batch chromakey` takes "
+        "the same).\n\n" + EXAMPLES_COMPOSITE,
+        input_help="green-screen image (.png/.jpg) or video (.mp4 …)",
     )
     p.add_argument("-o", "--output", type=Path, required=True, help=".png/.jpg or .mp4")
-    p.add_argument("--max-frames", type=int, default=None, help="video: stop after N frames")
-    _camera_options(p)
-    _key_options(p)
 
     p = add_command(
         group,
@@ -298,65 +183,27 @@ def _artworks(args: argparse.Namespace) -> None:
 
 
 def _is_video(path: Path) -> bool:
-    from cgvr.chromakey.media import VIDEO_SUFFIXES
-
-    return path.suffix.lower() in VIDEO_SUFFIXES
+    return is_video(path)
 
 
-def _composite(args: argparse.Namespace) -> None:
-    from cgvr.chromakey.catalogue import load_artwork
-    from cgvr.chromakey.keyer import Keyer
-    from cgvr.chromakey.media import read_image, write_image
-    from cgvr.chromakey.pipeline import composite_into_artwork, composite_video
-    from cgvr.chromakey.realsize import check_height
-
-    art = load_artwork(args.artwork)
-    if args.height is not None:
-        check_height(args.height)
-    cal = _calibration(args)
-    if args.height is None and cal is None:
-        raise InputError(
-            "give the visitor's height (--height 174) or a camera calibration "
-            "(--camera-height, --camera-pitch, --camera-vfov) to measure it"
-        )
+def _composite(args: argparse.Namespace, params: dict[str, Any]) -> None:
     video_in = _is_video(args.input)
-    if video_in != _is_video(args.output):
-        raise InputError("a video input needs an .mp4 output, and an image input a .png/.jpg")
-    settings = settings_from_args(args, video=video_in)
+    with progress_bar("compositing") if video_in else nullcontext() as bar:
+        art, info, out = composite_file(args.input, args.output, params, bar)
     if video_in:
-        with progress_bar("compositing") as bar:
-            result = composite_video(
-                args.input,
-                args.output,
-                art,
-                height_cm=args.height,
-                settings=settings,
-                calibration=cal,
-                progress=bar,
-                max_frames=args.max_frames,
-            )
         emit(
             args,
-            result,
+            info,
             lambda: (
-                f"wrote {args.output}: {result['frames']} frames into '{art.title}' "
-                f"({result['frames_with_visitor']} with the visitor)"
+                f"wrote {args.output}: {info['frames']} frames into '{art.title}' "
+                f"({info['frames_with_visitor']} with the visitor)"
             ),
         )
         return
-    frame = read_image(args.input)
-    out = composite_into_artwork(
-        frame,
-        art,
-        height_cm=args.height,
-        keyer=Keyer(settings),
-        calibration=cal,
-        anchor_x=args.anchor_x,
-    )
+    info.pop("warnings")
     for w in out.warnings:
         log(f"warning: {w}")
-    write_image(args.output, out.image)
-    result = {"output": str(args.output), "artwork": art.id, **out.info()}
+    result = {"output": str(args.output), "artwork": art.id, **info}
 
     def human() -> str:
         if out.placement is None:

@@ -277,7 +277,9 @@ def add_file_command(
     input_help: str = "",
     input_metavar: str = "input",
     input_optional: bool = False,
+    input_many: bool = False,
     input_option: str | None = None,
+    leading: Sequence[str] = (),
     omit: Sequence[str] = (),
     flags: Mapping[str, Sequence[str]] | None = None,
     negations: Mapping[str, str] | None = None,
@@ -289,7 +291,11 @@ def add_file_command(
     are set by the command from its own options, e.g. a format taken from ``-o``'s extension),
     and a handler called as ``handler(args, params)`` with the parameters resolved and checked as
     batch checks them. The input lands in ``args.input`` (a Path, or None when optional and not
-    given). Returns the parser, for the command-only extras (``-o``, ``--plot``, ``--sample``)."""
+    given; with ``input_many``, a list of Paths, possibly empty, for a command that also takes
+    several files or a folder). ``leading`` names parameters taken as positional arguments
+    before the input, in that order (``cgvr ar track REFERENCE VIDEO``: the job's ``reference``
+    parameter, then its input); each is required and checked by its :meth:`Param.parse` like an
+    option. Returns the parser, for the command-only extras (``-o``, ``--plot``, ``--sample``)."""
     from cgvr.core.command import add_command
 
     parser = add_command(
@@ -300,22 +306,27 @@ def add_file_command(
         description=description or job.summary,
         json_output=json_output,
     )
+    first = [job.param(n) for n in leading]
+    for p in first:
+        parser.add_argument(p.name, metavar=p.name, help=_param_help(p))
     kinds = "/".join(s.lstrip(".") for s in job.input_suffixes)
     text = input_help or f"the input file ({kinds})"
     if input_option is not None:
         parser.add_argument(input_option, dest="input", type=Path, default=argparse.SUPPRESS,
                             metavar=input_metavar.upper(), help=text)  # fmt: skip
+    elif input_many:
+        parser.add_argument("input", type=Path, nargs="*", metavar=input_metavar, help=text)
     else:
         # (an optional positional's default goes through ``type``: None, not SUPPRESS)
         parser.add_argument("input", type=Path, nargs="?" if input_optional else None,
                             default=None, metavar=input_metavar, help=text)  # fmt: skip
-    skip = set(omit)
+    skip = set(omit) | set(leading)
     shown = [p for p in job.params if p.name not in skip]
     add_param_arguments(parser, shown, flags=flags, negations=negations)
 
     def run(args: argparse.Namespace) -> int | None:
         args.input = getattr(args, "input", None)  # (no "default: None" in the help)
-        return handler(args, params_from_args(args, job, shown))
+        return handler(args, params_from_args(args, job, [*first, *shown]))
 
     parser.set_defaults(handler=run, file_job=job.name)
     return parser

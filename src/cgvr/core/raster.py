@@ -1,8 +1,9 @@
 """A small CPU triangle rasterizer: z-buffer, Gouraud colours, box-filtered supersampling.
 
 For pictures made without a GPU (the lip-sync preview video, planet renders, the generated
-training faces of the expression system, AR objects over video frames). Lighting is the caller's: colours arrive per vertex,
-already shaded. Numba runs the per-pixel loop; the rest is NumPy.
+training faces of the expression system, AR objects over video frames). Lighting is the
+caller's: colours arrive per vertex, already shaded. Numba runs the per-pixel loop; the rest
+is NumPy.
 """
 
 from __future__ import annotations

@@ -10,7 +10,11 @@ import numpy as np
 
 from cgvr.core.command import add_command, add_group, emit, log
 from cgvr.core.errors import InputError
+from cgvr.core.filejobs import add_file_command
 from cgvr.core.progress import progress_bar
+from cgvr.expression.jobs import JOBS, classify_picture, recognizer
+
+CLASSIFY = JOBS[0]
 
 VIDEO_SUFFIXES = {".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm"}
 
@@ -33,19 +37,16 @@ surprise), or a CSV with file,expression columns, or a generated set (labels.csv
 
 
 def _recognizer(args: argparse.Namespace) -> Any:
-    from cgvr.expression import Recognizer, load_linear, load_templates
-
-    method = args.method
-    if method == "linear":
-        lin = load_linear(args.model) if getattr(args, "model", None) else None
-        return Recognizer(method="linear", linear=lin)
-    t = load_templates(args.templates) if args.templates else None
-    if t is not None and args.points and t.point_set != args.points:
-        raise InputError(
-            f"--points {args.points} but {args.templates} holds {t.point_set!r} templates: "
-            "templates from another point set; retrain or drop --points"
-        )
-    return Recognizer(t, method=method, points=args.points or "basic")
+    """The recognizer of `evaluate`'s model options (the `expression` job's, see
+    :func:`cgvr.expression.jobs.recognizer`)."""
+    return recognizer(
+        {
+            "method": args.method,
+            "model": str(args.model) if getattr(args, "model", None) else "",
+            "templates": str(args.templates) if args.templates else "",
+            "points": args.points,
+        }
+    )
 
 
 def _model_options(p: argparse.ArgumentParser) -> None:
@@ -75,15 +76,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "sum point distances to one template a class, nearest wins; adapt to a person.\n\n"
         + EXAMPLES,
     )
-    p = add_command(
+    p = add_file_command(
         g,
-        "classify",
+        CLASSIFY,
         _classify,
+        name="classify",
         help="classify faces in images, a video or the webcam",
         description="Every face: label, confidence (margin), the seven distances and "
-        "the 68 points.\n\n" + EXAMPLES,
+        "the 68 points.\n\nThe options are the `expression` file job's parameters (`cgvr batch "
+        "expression` takes the same); -o draws the picture.\n\n" + EXAMPLES,
+        input_metavar="inputs",
+        input_help="images, a folder of images, or a video",
+        input_many=True,
+        omit=("draw",),  # -o names the drawn picture
     )
-    p.add_argument("inputs", nargs="*", type=Path, help="images, a folder of images, or a video")
     p.add_argument(
         "--webcam",
         metavar="N|DEVICE|URL",
@@ -99,8 +105,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=0.4,
         help="video: weight of the new frame in the moving average of distances (1 = no smoothing)",
     )
-    p.add_argument("--max-faces", type=int, default=4)
-    _model_options(p)
 
     p = add_command(
         g,
@@ -181,22 +185,21 @@ def _samples(path: Path | None, source: str) -> list[Any]:
     return s
 
 
-def _classify(args: argparse.Namespace) -> int:
-    from cgvr.expression import draw_faces, load_image, process_frames
+def _classify(args: argparse.Namespace, params: dict[str, Any]) -> int:
+    from cgvr.expression import draw_faces, process_frames
     from cgvr.expression.dataset import iter_images
     from cgvr.expression.recognize import open_video
 
-    rec = _recognizer(args)
-    if args.max_faces < 1:
-        raise InputError("--max-faces must be at least 1")
+    rec = recognizer(params)
     if args.webcam is not None:
         return _webcam(args, rec)
-    if not args.inputs:
+    inputs: list[Path] = args.input
+    if not inputs:
         raise InputError("give an image, a folder, a video, or --webcam N")
     files = (
-        [f for p in args.inputs for f in iter_images(p)]
-        if all(p.suffix.lower() not in VIDEO_SUFFIXES for p in args.inputs)
-        else list(args.inputs)
+        [f for p in inputs for f in iter_images(p)]
+        if all(p.suffix.lower() not in VIDEO_SUFFIXES for p in inputs)
+        else list(inputs)
     )
     videos = [f for f in files if f.suffix.lower() in VIDEO_SUFFIXES]
     if videos:
@@ -223,20 +226,13 @@ def _classify(args: argparse.Namespace) -> int:
         emit(args, res, lambda: _video_text(res))
         return 0
     if not files:
-        raise InputError(f"no images in {', '.join(map(str, args.inputs))}")
+        raise InputError(f"no images in {', '.join(map(str, inputs))}")
     if args.output and len(files) > 1:
         raise InputError("-o draws one image: give one input")
     out: list[dict[str, Any]] = []
     for f in files:
-        img = load_image(f)
-        faces = rec.classify_image(img, max_faces=args.max_faces)
-        out.append(
-            {
-                "file": str(f),
-                "size": [img.shape[1], img.shape[0]],
-                "faces": [x.to_dict() for x in faces],
-            }
-        )
+        img, faces, doc = classify_picture(f, rec, params["max_faces"], name=str(f))
+        out.append(doc)
         if not faces:
             log(f"{f}: no face found")
         if args.output:
