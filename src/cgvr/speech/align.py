@@ -550,7 +550,7 @@ def _recognize(pcm: bytes, duration: float, parallel: bool | None) -> Alignment:
 
     pool = workers.get(parallel, duration)
     hop = 2 * RECOGNIZER_RATE // FRAME_RATE  # bytes a frame (16-bit samples)
-    cut = _quiet_middle(pcm) if pool is not None else 0
+    cut = _quiet_middle(pcm, RECOGNIZE_HERE) if pool is not None else 0
     fut = workers.submit(pool, _recognize_locked, pcm[cut * hop :], cut, duration)
     with _lock:
         phones = _recognize_pcm(pcm[: cut * hop] if fut is not None else pcm, 0, duration)
@@ -563,14 +563,21 @@ def _recognize(pcm: bytes, duration: float, parallel: bool | None) -> Alignment:
     return Alignment([], phones, "recognition")
 
 
-def _quiet_middle(pcm: bytes) -> int:
-    """The quietest 10-ms frame (energy smoothed over 100 ms) within 2 s of the middle: where
-    cutting a recording in two changes least of what the recognizer hears."""
+#: The share of a long recording this process recognizes (the worker takes the rest; without a
+#: transcript :func:`cgvr.speech.analysis.analyze` measures the prosody here, so the two halves
+#: start together: 66 s in 2.4-2.5 s end to end, 3.7-3.9 s with the prosody in the worker).
+RECOGNIZE_HERE = 0.5
+
+
+def _quiet_middle(pcm: bytes, at: float = 0.5) -> int:
+    """The quietest 10-ms frame (energy smoothed over 100 ms) within 2 s of the fraction ``at``
+    of the recording: where cutting it in two changes least of what the recognizer hears."""
     hop = RECOGNIZER_RATE // FRAME_RATE
     x = np.frombuffer(pcm, dtype=np.int16).astype(np.float32)
     n = len(x) // hop
     energy = np.convolve((x[: n * hop].reshape(n, hop) ** 2).mean(axis=1), np.ones(10), "same")
-    lo, hi = max(n // 2 - 2 * FRAME_RATE, 1), min(n // 2 + 2 * FRAME_RATE, n - 1)
+    mid = int(n * at)
+    lo, hi = max(mid - 2 * FRAME_RATE, 1), min(mid + 2 * FRAME_RATE, n - 1)
     return int(lo + np.argmin(energy[lo:hi]))
 
 

@@ -64,7 +64,10 @@ def analyze(
     if wanted and len(x) >= 0.1 * rate and float(np.max(np.abs(x), initial=0.0)) >= 1e-5:
         pool = workers.get(parallel, len(x) / rate)
     report(progress, 0.05, "pitch, intensity and glottal cycles")
-    fut = workers.submit(pool, extract_prosody, x, rate, p)
+    # With a transcript the worker measures the prosody while this process makes the rough
+    # word pass; without one the worker starts on its part of the phone recognition instead.
+    aligning = bool(transcript and transcript.strip())
+    fut = workers.submit(pool if aligning else None, extract_prosody, x, rate, p)
     pros = None if fut is not None else extract_prosody(x, rate, p)
     al, failure = None, None
     if wanted and (pros is None or pros.voiced):
