@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from cgvr.core.errors import FileFormatError, InputError
-from cgvr.core.io import read_text_limited, write_text_atomic
+from cgvr.core.io import read_text_limited, version_problem, write_text_atomic, writer_tag
 from cgvr.core.progress import ProgressFn, report
 
 #: The calibration file's format name and the newest version this cgvr reads and writes.
@@ -36,24 +36,12 @@ def check_calibration_version(doc: dict, path: str | Path = "calibration") -> in
             path=path,
         )
     version = doc.get("version", 1)
-    if not isinstance(version, int) or isinstance(version, bool):
-        raise FileFormatError(f"'version' must be an integer, got {str(version)[:80]!r}", path=path)
-    if version > CALIBRATION_VERSION:
-        from cgvr import __version__
-
-        by = doc.get("written_by")
-        who = f" ({str(by)[:80]})" if isinstance(by, str) and by else ""
-        raise FileFormatError(
-            f"calibration format version {version} was written by a newer cgvr{who}; this cgvr "
-            f"{__version__} reads versions up to {CALIBRATION_VERSION}: upgrade cgvr to read it",
-            path=path,
-        )
-    if version < 1:
-        raise FileFormatError(
-            f"calibration format version {version} does not exist (versions start at 1); make "
-            "the file again with `cgvr ar calibrate`",
-            path=path,
-        )
+    problem = version_problem(
+        version, current=CALIBRATION_VERSION, what="calibration",
+        written_by=doc.get("written_by"), remake="make the file again with `cgvr ar calibrate`",
+    )  # fmt: skip
+    if problem:
+        raise FileFormatError(problem, path=path)
     return version
 
 
@@ -112,10 +100,8 @@ class Intrinsics:
         }
 
     def save(self, path: str | Path) -> None:
-        from cgvr import __version__
-
         doc = {"format": CALIBRATION_FORMAT, "version": CALIBRATION_VERSION,
-               "written_by": f"cgvr {__version__}", **self.to_dict()}  # fmt: skip
+               "written_by": writer_tag(), **self.to_dict()}  # fmt: skip
         write_text_atomic(path, json.dumps(doc, indent=2) + "\n")
 
     @classmethod

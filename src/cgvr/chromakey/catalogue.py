@@ -19,7 +19,13 @@ from typing import Any
 import numpy as np
 
 from cgvr.core.errors import FileFormatError, InputError
-from cgvr.core.io import existing_file, read_text_limited, write_text_atomic
+from cgvr.core.io import (
+    existing_file,
+    read_text_limited,
+    version_problem,
+    write_text_atomic,
+    writer_tag,
+)
 
 DATA = Path(__file__).parent / "data"
 CATALOGUE = DATA / "artworks.json"
@@ -195,12 +201,6 @@ def artwork_from_dict(rec: dict[str, Any], base: Path, where: str = "artwork") -
     return art
 
 
-def _writer() -> str:
-    from cgvr import __version__
-
-    return f"cgvr {__version__}"
-
-
 def check_artwork_version(doc: dict[str, Any], path: Path | str = "artwork") -> int:
     """The format version of a catalogue or record (SECURITY.md, saved files).
 
@@ -221,20 +221,11 @@ def check_artwork_version(doc: dict[str, Any], path: Path | str = "artwork") -> 
             if not tail.isdigit() or len(tail) > 9:
                 raise FileFormatError(f"'format' {str(fmt)[:80]!r} has no version", path=path)
             version = int(tail)
-    if not isinstance(version, int) or isinstance(version, bool):
-        raise FileFormatError(f"'version' must be an integer, got {str(version)[:80]!r}", path=path)
-    if version > ARTWORK_VERSION:
-        by = doc.get("written_by")
-        who = f" ({str(by)[:80]})" if isinstance(by, str) and by else ""
-        raise FileFormatError(
-            f"artwork format version {version} was written by a newer cgvr{who}; this "
-            f"{_writer()} reads versions up to {ARTWORK_VERSION}: upgrade cgvr to read it",
-            path=path,
-        )
-    if version < 1:
-        raise FileFormatError(
-            f"artwork format version {version} does not exist (versions start at 1)", path=path
-        )
+    problem = version_problem(
+        version, current=ARTWORK_VERSION, what="artwork", written_by=doc.get("written_by")
+    )
+    if problem:
+        raise FileFormatError(problem, path=path)
     return version
 
 
@@ -295,7 +286,7 @@ def save_artwork(art_dict: dict[str, Any], folder: Path) -> Path:
     path = folder / f"{art.id}.json"
     rec = {k: v for k, v in art.to_dict().items() if k not in {"width", "height", "cm_per_px"}}
     rec["reference"].pop("pixels", None)
-    rec = {"format": RECORD_FORMAT, "version": ARTWORK_VERSION, "written_by": _writer(), **rec}
+    rec = {"format": RECORD_FORMAT, "version": ARTWORK_VERSION, "written_by": writer_tag(), **rec}
     write_text_atomic(path, json.dumps(rec, indent=2) + "\n")
     return path
 

@@ -216,6 +216,38 @@ def _is_csv(text: bytes) -> bool:
     return bool(rows) and "," in rows[0] and rows[0].isprintable()
 
 
+def writer_tag() -> str:
+    """What a saved file records as its writer (``"written_by"``), so that a refusal of a
+    newer format version can name it."""
+    from cgvr import __version__
+
+    return f"cgvr {__version__}"
+
+
+def version_problem(
+    version: object, *, current: int, what: str, written_by: object = None, remake: str = ""
+) -> str | None:
+    """Why a saved file of format ``version`` cannot be read by this cgvr, or None.
+
+    Versions start at 1 (a file without one is version 1 by its reader's convention); one
+    above ``current`` was written by a newer cgvr: the message names ``written_by`` and says to
+    upgrade; ``remake`` says how to make a file again (for versions below 1).
+    """
+    if not isinstance(version, int) or isinstance(version, bool):
+        return f"'version' must be an integer, got {str(version)[:80]!r}"
+    if version > current:
+        by = str(written_by).strip()[:80] if isinstance(written_by, str) else ""
+        who = f" ({by})" if by else ""
+        return (
+            f"{what} format version {version} was written by a newer cgvr{who}; this "
+            f"{writer_tag()} reads versions up to {current}: upgrade cgvr to read it"
+        )
+    if version < 1:
+        tail = f"; {remake}" if remake else ""
+        return f"{what} format version {version} does not exist (versions start at 1){tail}"
+    return None
+
+
 __all__ = [
     "DEFAULT_MAX_BYTES",
     "MiB",
@@ -226,6 +258,8 @@ __all__ = [
     "read_text_limited",
     "safe_filename",
     "sniff_format",
+    "version_problem",
     "write_bytes_atomic",
     "write_text_atomic",
+    "writer_tag",
 ]

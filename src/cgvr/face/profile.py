@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from cgvr.core.errors import FileFormatError, InputError
-from cgvr.core.io import read_text_limited
+from cgvr.core.io import read_text_limited, version_problem, writer_tag
 from cgvr.speech.phones import (
     ARPABET_CONSONANTS,
     ARPABET_VOWELS,
@@ -165,13 +165,6 @@ PROFILE_FORMAT = "cgvr-viseme-profile"
 PROFILE_VERSION = 1
 
 
-def writer_tag() -> str:
-    """What a saved file records in ``"written_by"``, so a newer-version refusal names it."""
-    from cgvr import __version__
-
-    return f"cgvr {__version__}"
-
-
 def check_profile_version(doc: dict, errors: type[InputError] = FileFormatError) -> int:
     """The profile document's format version, checked (SECURITY.md, saved files).
 
@@ -182,20 +175,12 @@ def check_profile_version(doc: dict, errors: type[InputError] = FileFormatError)
     if fmt != PROFILE_FORMAT:
         raise errors(f"'format' is {str(fmt)[:80]!r}, not {PROFILE_FORMAT!r}: not a viseme profile")
     version = doc.get("version", 1)
-    if not isinstance(version, int) or isinstance(version, bool):
-        raise errors(f"'version' must be an integer, got {str(version)[:80]!r}")
-    if version > PROFILE_VERSION:
-        by = doc.get("written_by")
-        who = f" ({str(by)[:80]})" if isinstance(by, str) and by else ""
-        raise errors(
-            f"viseme profile format version {version} was written by a newer cgvr{who}; "
-            f"this {writer_tag()} reads versions up to {PROFILE_VERSION}: upgrade cgvr to read it"
-        )
-    if version < 1:
-        raise errors(
-            f"viseme profile format version {version} does not exist (versions start at 1); "
-            "write the profile again with `cgvr face profile -o`"
-        )
+    problem = version_problem(
+        version, current=PROFILE_VERSION, what="viseme profile", written_by=doc.get("written_by"),
+        remake="write the profile again with `cgvr face profile -o`",
+    )  # fmt: skip
+    if problem:
+        raise errors(problem)
     return version
 
 

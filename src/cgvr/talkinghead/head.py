@@ -141,8 +141,9 @@ def variant_profile(variants: list[str]) -> dict:
     """A viseme profile (cgvr.face's JSON) for a head whose expressions are meta-file variants
     (the paper's frame-based replacement): every Table-1 viseme shows the ``mouth_<shape>``
     variant of its Preston Blair shape (Fig. 3) at full weight; silence shows the base."""
+    from cgvr.core.io import writer_tag
     from cgvr.face import normalize_phone
-    from cgvr.face.profile import CATEGORY_NAMES, PROFILE_FORMAT, PROFILE_VERSION, writer_tag
+    from cgvr.face.profile import CATEGORY_NAMES, PROFILE_FORMAT, PROFILE_VERSION
     from cgvr.speech import TABLE1_CATEGORIES
 
     visemes: dict[str, dict] = {}

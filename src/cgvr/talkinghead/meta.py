@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from cgvr.core.errors import FileFormatError, InputError
-from cgvr.core.io import read_text_limited, write_text_atomic
+from cgvr.core.io import read_text_limited, version_problem, write_text_atomic, writer_tag
 from cgvr.core.mesh import Material, Mesh, compute_vertex_normals
 
 #: Largest meta-file read (bytes).
@@ -62,9 +62,7 @@ META_VERSION = 1
 
 
 def _version_line() -> str:
-    from cgvr import __version__
-
-    return f"version:{META_VERSION} cgvr {__version__}"
+    return f"version:{META_VERSION} {writer_tag()}"
 
 
 @dataclass
@@ -487,16 +485,9 @@ def _check_version(line: str, r: _Reader) -> int:
     if not head.isdigit() or len(head) > 9:
         raise r.err(f"'version:' needs a whole number, found {head[:40]!r}")
     version = int(head)
-    if version > META_VERSION:
-        who = f" ({writer.strip()[:80]})" if writer.strip() else ""
-        from cgvr import __version__
-
-        raise r.err(
-            f"meta-file format version {version} was written by a newer cgvr{who}; this cgvr "
-            f"{__version__} reads versions up to {META_VERSION}: upgrade cgvr to read it"
-        )
-    if version < 1:
-        raise r.err(f"meta-file format version {version} does not exist (versions start at 1)")
+    problem = version_problem(version, current=META_VERSION, what="meta-file", written_by=writer)
+    if problem:
+        raise r.err(problem)
     return version
 
 
