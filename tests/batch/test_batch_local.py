@@ -133,6 +133,13 @@ def test_a_killed_worker_costs_its_item_one_attempt(plugin_jobs, tmp_path: Path)
     assert (out / "b.upper.txt").read_text() == "B"
 
 
+def _ctrl_c_as_in_a_terminal() -> None:
+    """The batch gets SIGINT's default disposition, as a command typed in a terminal has: a
+    suite started in the background (`cmd &`) hands its children SIGINT ignored, and a process
+    that starts with it ignored rightly ignores Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_leaves_a_consistent_journal_and_resumes(plugin_jobs, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     src = tmp_path / "in"
     src.mkdir()
@@ -141,7 +148,8 @@ def test_ctrl_c_leaves_a_consistent_journal_and_resumes(plugin_jobs, tmp_path: P
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "cgvr", "batch", "test-upper", str(src), "-o", str(out),
            "--workers", "2", "--params", "seconds=4"]  # fmt: skip
-    proc = subprocess.Popen(cmd, env=plugin_jobs, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, env=plugin_jobs, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=_ctrl_c_as_in_a_terminal)  # fmt: skip
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         time.sleep(0.05)

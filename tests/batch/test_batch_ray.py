@@ -120,6 +120,12 @@ def _wait_for(cond, proc: subprocess.Popen, seconds: float, what: str) -> None: 
     raise AssertionError(f"timed out waiting for {what}: {proc.communicate()}")
 
 
+def _ctrl_c_as_in_a_terminal() -> None:
+    """SIGINT's default disposition, as a command typed in a terminal has (a suite started in
+    the background hands its children SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ray_ctrl_c_finishes_running_items_then_stops_on_the_second(
     plugin_jobs, tmp_path: Path
 ) -> None:  # type: ignore[no-untyped-def]
@@ -141,7 +147,8 @@ def test_ray_ctrl_c_finishes_running_items_then_stops_on_the_second(
     cmd = [sys.executable, "-m", "cgvr", "batch", "test-upper", str(manifest), "-o", str(out),
            "--workers", "2", "--ray"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=plugin_jobs, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)  # fmt: skip
+                            start_new_session=True,
+                            preexec_fn=_ctrl_c_as_in_a_terminal)  # fmt: skip
     try:
         _wait_for(lambda: _pid_of(out, "a") and _pid_of(out, "b"), proc, 300, "a and b to run")
         os.killpg(proc.pid, signal.SIGINT)  # the first Ctrl-C
