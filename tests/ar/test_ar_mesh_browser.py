@@ -14,6 +14,7 @@ import pytest
 from cgvr.ar.render import make_object
 from cgvr.core.exchange.ply import write_ply
 from cgvr.core.mesh import Mesh
+from cgvr_testing import open_tab
 
 pytestmark = pytest.mark.browser
 
@@ -29,13 +30,7 @@ def pyramid(tmp_path_factory) -> Path:
 
 
 def _live_with_mesh(browser, url: str, mesh: Path) -> tuple[object, list[str]]:
-    context = browser.new_context(viewport={"width": 1200, "height": 900})
-    page = context.new_page()
-    page.set_default_timeout(90_000)
-    errors: list[str] = []
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(f"uncaught: {e}"))
-    page.goto(url + "/ar/", wait_until="networkidle")
+    page, errors = open_tab(browser, url + "/ar/", timeout_ms=90_000)
     page.locator("#ar-sample").click()
     page.wait_for_selector("#ar-video-facts:has-text('48 at')")
     page.select_option("#ar-object", "upload")

@@ -6,17 +6,16 @@ from __future__ import annotations
 import json
 import os
 import signal
-import sqlite3
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from batch_helpers import batch_in_thread, ctrl_c_as_in_a_terminal, journal_row, wait_running_pid
 
-from cgvr.batch import JOURNAL_NAME, Journal, run_batch
+from cgvr.batch import Journal, run_batch
 from cgvr.core.audio import save_audio
 from cgvr.core.errors import InputError
 
@@ -33,20 +32,6 @@ def speech_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
         save_audio(folder / f"line{i}.wav", np.asarray(syn.audio), syn.sample_rate)
     (folder / "corrupt.wav").write_bytes(b"RIFF\x10\x00\x00\x00WAVEjunkjunkjunk")
     return folder
-
-
-def _query(out: Path, sql: str) -> tuple | None:
-    """One row from the journal of a batch that may still be creating it."""
-    if not (out / JOURNAL_NAME).exists():
-        return None
-    try:
-        con = sqlite3.connect(out / JOURNAL_NAME, timeout=10)
-        try:
-            return con.execute(sql).fetchone()
-        finally:
-            con.close()
-    except sqlite3.OperationalError:
-        return None
 
 
 def _mtimes(folder: Path, pattern: str) -> dict[str, int]:
@@ -101,23 +86,9 @@ def test_a_killed_worker_costs_its_item_one_attempt(plugin_jobs, tmp_path: Path)
     rows = [f"in/{n}.txt,{60 if n == 'b' else 0.2},{release}\n" for n in names]
     manifest.write_text("input,seconds,until\n" + "".join(rows))
     out = tmp_path / "out"
-    result: dict = {}
-
-    def run() -> None:
-        try:
-            result["rep"] = run_batch("test-upper", [str(manifest)], out, workers=2, retries=2)
-        except BaseException as exc:  # pragma: no cover - shown by the assert below
-            result["error"] = exc
-
-    t = threading.Thread(target=run)
-    t.start()
-    pid = None
-    deadline = time.monotonic() + 120
-    while pid is None and time.monotonic() < deadline:
-        time.sleep(0.1)
-        row = _query(out, "SELECT pid FROM items WHERE key = 'b' AND state = 'running'")
-        pid = row[0] if row else None
-    assert pid, "item b never started"
+    t, result = batch_in_thread("test-upper", [str(manifest)], out, workers=2, retries=2)
+    pid = wait_running_pid(out, "b", t, seconds=120, poll=0.1)
+    assert pid, f"item b never started: {result}"
     os.kill(pid, signal.SIGKILL)
     time.sleep(0.5)
     release.write_text("")  # the retry need not wait
@@ -133,13 +104,6 @@ def test_a_killed_worker_costs_its_item_one_attempt(plugin_jobs, tmp_path: Path)
     assert (out / "b.upper.txt").read_text() == "B"
 
 
-def _ctrl_c_as_in_a_terminal() -> None:
-    """The batch gets SIGINT's default disposition, as a command typed in a terminal has: a
-    suite started in the background (`cmd &`) hands its children SIGINT ignored, and a process
-    that starts with it ignored rightly ignores Ctrl-C."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def test_ctrl_c_leaves_a_consistent_journal_and_resumes(plugin_jobs, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     src = tmp_path / "in"
     src.mkdir()
@@ -149,11 +113,11 @@ def test_ctrl_c_leaves_a_consistent_journal_and_resumes(plugin_jobs, tmp_path: P
     cmd = [sys.executable, "-m", "cgvr", "batch", "test-upper", str(src), "-o", str(out),
            "--workers", "2", "--params", "seconds=4"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=plugin_jobs, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=_ctrl_c_as_in_a_terminal)  # fmt: skip
+                            preexec_fn=ctrl_c_as_in_a_terminal)  # fmt: skip
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         time.sleep(0.05)
-        row = _query(out, "SELECT COUNT(*) FROM items WHERE state = 'done'")
+        row = journal_row(out, "SELECT COUNT(*) FROM items WHERE state = 'done'")
         if row and row[0] >= 1:
             break
     proc.send_signal(signal.SIGINT)

@@ -7,34 +7,23 @@ from __future__ import annotations
 
 import os
 import signal
-import sqlite3
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
+from batch_helpers import (
+    batch_in_thread,
+    ctrl_c_as_in_a_terminal,
+    journal_rows,
+    running_pid,
+    wait_running_pid,
+)
 
-from cgvr.batch import JOURNAL_NAME, Journal, run_batch
+from cgvr.batch import Journal, run_batch
 
 pytest.importorskip("ray", reason="the cluster extra (ray) is not installed")
-
-
-def _pid_of(out: Path, key: str) -> int | None:
-    if not (out / JOURNAL_NAME).exists():
-        return None
-    try:
-        con = sqlite3.connect(out / JOURNAL_NAME, timeout=10)
-        try:
-            row = con.execute(
-                "SELECT pid FROM items WHERE key = ? AND state = 'running'", (key,)
-            ).fetchone()
-        finally:
-            con.close()
-    except sqlite3.OperationalError:
-        return None
-    return row[0] if row else None
 
 
 def test_ray_batch_equals_local_and_survives_a_killed_worker(plugin_jobs, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
@@ -55,21 +44,8 @@ def test_ray_batch_equals_local_and_survives_a_killed_worker(plugin_jobs, tmp_pa
     release.unlink()
 
     out = tmp_path / "ray"
-    result: dict = {}
-
-    def run() -> None:
-        try:
-            result["rep"] = run_batch("test-upper", [str(manifest)], out, workers=2, ray=True)
-        except BaseException as exc:  # pragma: no cover - shown by the assert below
-            result["error"] = exc
-
-    t = threading.Thread(target=run)
-    t.start()
-    pid = None
-    deadline = time.monotonic() + 300
-    while pid is None and time.monotonic() < deadline and t.is_alive():
-        time.sleep(0.2)
-        pid = _pid_of(out, "b")
+    t, result = batch_in_thread("test-upper", [str(manifest)], out, workers=2, ray=True)
+    pid = wait_running_pid(out, "b", t, seconds=300, poll=0.2)
     assert pid, f"item b never started on Ray: {result}"
     os.kill(pid, signal.SIGKILL)
     time.sleep(0.5)
@@ -97,16 +73,7 @@ def test_ray_batch_equals_local_and_survives_a_killed_worker(plugin_jobs, tmp_pa
 
 
 def _states(out: Path) -> dict[str, str]:
-    if not (out / JOURNAL_NAME).exists():
-        return {}
-    try:
-        con = sqlite3.connect(out / JOURNAL_NAME, timeout=10)
-        try:
-            return dict(con.execute("SELECT key, state FROM items").fetchall())
-        finally:
-            con.close()
-    except sqlite3.OperationalError:
-        return {}
+    return dict(journal_rows(out, "SELECT key, state FROM items") or [])
 
 
 def _wait_for(cond, proc: subprocess.Popen, seconds: float, what: str) -> None:  # type: ignore[no-untyped-def]
@@ -118,12 +85,6 @@ def _wait_for(cond, proc: subprocess.Popen, seconds: float, what: str) -> None: 
         time.sleep(0.05)
     proc.kill()
     raise AssertionError(f"timed out waiting for {what}: {proc.communicate()}")
-
-
-def _ctrl_c_as_in_a_terminal() -> None:
-    """SIGINT's default disposition, as a command typed in a terminal has (a suite started in
-    the background hands its children SIGINT ignored)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def test_ray_ctrl_c_finishes_running_items_then_stops_on_the_second(
@@ -148,9 +109,11 @@ def test_ray_ctrl_c_finishes_running_items_then_stops_on_the_second(
            "--workers", "2", "--ray"]  # fmt: skip
     proc = subprocess.Popen(cmd, env=plugin_jobs, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True,
-                            preexec_fn=_ctrl_c_as_in_a_terminal)  # fmt: skip
+                            preexec_fn=ctrl_c_as_in_a_terminal)  # fmt: skip
     try:
-        _wait_for(lambda: _pid_of(out, "a") and _pid_of(out, "b"), proc, 300, "a and b to run")
+        _wait_for(
+            lambda: running_pid(out, "a") and running_pid(out, "b"), proc, 300, "a and b to run"
+        )
         os.killpg(proc.pid, signal.SIGINT)  # the first Ctrl-C
         _wait_for(lambda: _states(out).get("a") == "done", proc, 120, "a to finish")
         states = _states(out)

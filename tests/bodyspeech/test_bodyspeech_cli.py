@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -12,23 +11,11 @@ from bodyspeech_helpers import SAMPLE, gesture_available
 
 from cgvr.cli import main
 from cgvr.core.exchange.gltf import read_glb
+from cgvr_testing import BENCH_KEYS, load_script, one_error
+from cgvr_testing import run_cli as run
 
 #: Until cgvr.gesture lands, the command runs face-only (the rest of the pipeline is the same).
 GESTURES: list[str] = [] if gesture_available() else ["--no-gestures"]
-
-
-def run(capsys, *args: str | Path) -> subprocess.CompletedProcess[str]:  # type: ignore[no-untyped-def]
-    capsys.readouterr()
-    code = main([str(a) for a in args])
-    out = capsys.readouterr()
-    return subprocess.CompletedProcess(args, code, out.out, out.err)
-
-
-def one_error(out: subprocess.CompletedProcess[str]) -> str:
-    assert out.returncode == 2, out.stderr
-    errors = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]
-    assert len(errors) == 1 and "Traceback" not in out.stderr, out.stderr
-    return errors[0]
 
 
 def test_one_command_writes_glb_audio_and_side_outputs(capsys, sample_wav, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
@@ -166,15 +153,8 @@ def test_help_explains_with_examples(capsys) -> None:  # type: ignore[no-untyped
 
 def test_benchmark_runs_at_a_tiny_size() -> None:
     """benchmarks/bodyspeech.py (its rows, new-process runs included) at 4 s of speech."""
-    import importlib.util
-
-    root = Path(__file__).resolve().parents[2]
-    spec = importlib.util.spec_from_file_location("bench_bs", root / "benchmarks" / "bodyspeech.py")
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/bodyspeech.py")
     rows = mod.rows(4.0, first_run=False)  # (the first run builds the default graph: slow)
-    keys = {"figure", "unit", "ours", "anchor", "anchor_value", "ratio"}
-    assert all(set(r) == keys and r["ours"] > 0 for r in rows)
+    assert all(set(r) == BENCH_KEYS and r["ours"] > 0 for r in rows)
     names = " ".join(r["figure"] for r in rows)
     assert "cold, new process" in names and "stage gesture (cold, new process)" in names

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
 from collections import defaultdict
-from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cgvr.bst import BST, TreeNode, layout, layout_ids
 from cgvr.bst.tree import postorder_nodes, random_keys
+from cgvr_testing import BENCH_KEYS, load_script
 
 
 def brute(root: TreeNode | None) -> dict[int, tuple[float, float]]:
@@ -107,13 +106,9 @@ def test_degenerate_and_big_trees() -> None:
 
 
 def test_the_benchmark_runs_at_a_tiny_size() -> None:
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "bst.py"
-    spec = importlib.util.spec_from_file_location("bench_bst", path)
-    assert spec is not None and spec.loader is not None
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("benchmarks/bst.py")
     rows = bench.rows(n=150, ops=20, repeat=1)
     assert len(rows) == 3
     for r in rows:
-        assert set(r) == {"figure", "unit", "ours", "anchor", "anchor_value", "ratio"}
+        assert set(r) == BENCH_KEYS
         assert r["ours"] > 0

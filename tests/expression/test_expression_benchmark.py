@@ -3,19 +3,16 @@ benchmark's job, not the tests')."""
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 from cgvr.expression import read_set, sample_dir
+from cgvr_testing import load_script
 
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "expression.py"
 
 
 def test_benchmark_rows() -> None:
-    spec = importlib.util.spec_from_file_location("bench_expression", BENCH)
-    assert spec and spec.loader
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("benchmarks/expression.py")
     samples = read_set(sample_dir())
     tables: list[str] = []
     rows, base, test = bench.recognition_rows(samples, tables)

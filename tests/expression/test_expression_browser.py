@@ -11,6 +11,7 @@ import pytest
 from PIL import Image
 
 from cgvr.expression import sample_dir
+from cgvr_testing import open_tab
 
 pytestmark = pytest.mark.browser
 
@@ -55,13 +56,7 @@ def test_sample_webcam_adapt_and_bad_upload(
         ]
     )
     try:
-        context = browser.new_context(viewport={"width": 1200, "height": 1000})
-        page = context.new_page()
-        page.set_default_timeout(60_000)
-        errors: list[str] = []
-        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: errors.append(f"uncaught: {e}"))
-        page.goto(studio_url + "/expression/", wait_until="networkidle")
+        page, errors = open_tab(browser, studio_url + "/expression/", height=1000)
         # the first sample is classified at once: points drawn, seven bars, a label
         _wait_attr(page, "#ex-canvas", "data-frames", lambda v: int(v) >= 1)
         assert page.locator("#ex-bars .ex-bar").count() == 7

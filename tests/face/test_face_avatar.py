@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -14,6 +13,7 @@ from cgvr.core.exchange.gltf import read_glb
 from cgvr.core.transforms import euler_to_quat
 from cgvr.face import default_profile, synthesize_face
 from cgvr.face.avatar import OCULUS_MORPHS, avatar_path, load_avatar, write_avatar_glb
+from cgvr_testing import load_script
 
 ROOT = Path(__file__).resolve().parents[2]
 ARKIT_52 = 52
@@ -25,10 +25,7 @@ def avatar():  # type: ignore[no-untyped-def]
 
 
 def test_build_is_reproducible_from_the_sources(shared_data: Path) -> None:
-    spec = importlib.util.spec_from_file_location("build_avatar", ROOT / "tools/build_avatar.py")
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("tools/build_avatar.py")
     built = mod.build(shared_data)
     shipped = np.load(avatar_path())
     assert set(built) == set(shipped.files)

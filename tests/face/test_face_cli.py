@@ -9,22 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from cgvr.cli import main
 from cgvr.face import default_profile_dict
-
-
-def run(capsys, *args: str | Path) -> subprocess.CompletedProcess[str]:  # type: ignore[no-untyped-def]
-    capsys.readouterr()
-    code = main([str(a) for a in args])
-    out = capsys.readouterr()
-    return subprocess.CompletedProcess(args, code, out.out, out.err)
-
-
-def one_error(out: subprocess.CompletedProcess[str]) -> str:
-    assert out.returncode == 2, out.stderr
-    errors = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]
-    assert len(errors) == 1 and "Traceback" not in out.stderr, out.stderr
-    return errors[0]
+from cgvr_testing import one_error
+from cgvr_testing import run_cli as run
 
 
 @pytest.fixture(scope="module")

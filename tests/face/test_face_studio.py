@@ -12,6 +12,7 @@ from fastapi.testclient import TestClient
 from playwright.sync_api import expect
 
 from cgvr.studio import create_app, discover_pages
+from cgvr_testing import refuse_bad_wav
 
 
 @pytest.fixture(scope="module")
@@ -75,13 +76,7 @@ def test_face_page_plays_the_sample(studio_tab, tmp_path) -> None:  # type: igno
     studio_tab.goto("/face/")
     page = studio_tab.page
     assert page.locator("h1").inner_text() == "Face"
-    page.set_input_files(
-        "#face-file", files=[{"name": "talk.wav", "mimeType": "audio/wav", "buffer": b"hello"}]
-    )
-    page.locator("#face-input form button[type=submit]").click()
-    expect(page.locator("#face-error")).to_contain_text("WAV")
-    studio_tab.failed_requests.clear()
-    studio_tab.console_errors[:] = [e for e in studio_tab.console_errors if "415" not in e]
+    refuse_bad_wav(studio_tab, "#face-file", "#face-input form", "#face-error", "/api/face/upload")
 
     # recognition instead of a mismatch error only when the user asks for it
     expect(page.locator("#face-fallback")).not_to_be_checked()

@@ -2,26 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 from cgvr.gesture import load_database
-
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _tool():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location(
-        "build_gesture_db", ROOT / "tools" / "build_gesture_db.py"
-    )
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from cgvr_testing import load_script
 
 
 def test_build_gesture_db_is_reproducible(tmp_path: Path) -> None:
-    tool = _tool()
+    tool = load_script("tools/build_gesture_db.py")
     a, b = tmp_path / "a", tmp_path / "b"
     assert tool.main([str(a), "--duration", "6", "--seed", "3"]) == 0
     assert tool.main([str(b), "--duration", "6", "--seed", "3"]) == 0

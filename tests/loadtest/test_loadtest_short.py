@@ -4,12 +4,13 @@
 from __future__ import annotations
 
 import asyncio
-import importlib.util
 import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
+
+from cgvr_testing import load_script
 
 LOADTEST = Path(__file__).resolve().parents[2] / "loadtest"
 sys.path.insert(0, str(LOADTEST))
@@ -18,12 +19,7 @@ from cgvr_loadtest import kill_studio, make_bvh, studio_process  # noqa: E402
 
 def _script(name: str) -> ModuleType:
     """loadtest/<name>.py under a name of its own (``run`` is too common to put in sys.modules)."""
-    spec = importlib.util.spec_from_file_location(f"cgvr_loadtest_{name}", LOADTEST / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_script(f"loadtest/{name}.py", f"cgvr_loadtest_{name}", register=True)
 
 
 run = _script("run")

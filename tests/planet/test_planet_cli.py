@@ -10,6 +10,7 @@ import pytest
 from PIL import Image
 
 from cgvr.cli import main
+from cgvr_testing import load_script
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -131,13 +132,7 @@ def test_simulate_writes_frames_and_gif(tmp_path: Path, capsys) -> None:
 
 
 def test_benchmark_runs_at_a_tiny_size(capsys) -> None:
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "planet.py"
-    spec = importlib.util.spec_from_file_location("planet_benchmark", path)
-    bench = importlib.util.module_from_spec(spec)
-    assert spec.loader is not None
-    spec.loader.exec_module(bench)
+    bench = load_script("benchmarks/planet.py")
     assert (
         bench.main(
             [

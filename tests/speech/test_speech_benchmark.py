@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
+
+from cgvr_testing import load_script
 
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "speech.py"
 
@@ -25,7 +26,5 @@ def test_benchmark_quick_json_rows() -> None:
 
 
 def test_benchmark_module_imports() -> None:
-    spec = importlib.util.spec_from_file_location("speech_bench", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/speech.py")
     assert callable(mod.rows) and callable(mod.plain_pocketsphinx)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import pytest
 from playwright.sync_api import expect
 
+from cgvr_testing import refuse_bad_wav
+
 pytestmark = pytest.mark.browser
 
 
@@ -13,14 +15,9 @@ def test_speech_page_analyzes_the_sample_and_sliders_update(studio_tab, tmp_path
     page = studio_tab.page
     assert page.locator("h1").inner_text() == "Speech"
     # a bad upload is refused with a message on the page
-    page.set_input_files(
-        "#speech-file", files=[{"name": "talk.wav", "mimeType": "audio/wav", "buffer": b"hello"}]
+    refuse_bad_wav(
+        studio_tab, "#speech-file", "#speech-input form", "#speech-error", "/api/speech/upload"
     )
-    page.locator("#speech-input form button[type=submit]").click()
-    expect(page.locator("#speech-error")).to_contain_text("WAV")
-    assert studio_tab.failed_requests == [f"{studio_tab.base_url}/api/speech/upload: 415"]
-    studio_tab.failed_requests.clear()
-    studio_tab.console_errors[:] = [e for e in studio_tab.console_errors if "415" not in e]
 
     page.locator("#speech-sample").click()
     rows = page.locator("#speech-accents tbody tr")

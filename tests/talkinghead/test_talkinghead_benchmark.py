@@ -2,29 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _module():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location(
-        "bench_th", ROOT / "benchmarks" / "talkinghead.py"
-    )
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from cgvr_testing import BENCH_KEYS, load_script
 
 
 def test_benchmark_rows_at_tiny_size() -> None:
-    mod = _module()
+    mod = load_script("benchmarks/talkinghead.py")
     text = "Hello there. How are you today?"
     rtf, first = mod.rtf(text)
     sync = mod.sync(text)
     for row in (rtf, first, sync):
-        assert set(row) == {"figure", "unit", "ours", "anchor", "anchor_value", "ratio"}
+        assert set(row) == BENCH_KEYS
         assert row["ours"] > 0 and row["anchor_value"] > 0
     assert (
         rtf["ratio"] == round(rtf["ours"] / rtf["anchor_value"], 3)

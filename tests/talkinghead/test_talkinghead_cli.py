@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -13,20 +12,8 @@ import soundfile as sf
 from cgvr.cli import main
 from cgvr.core.exchange.gltf import read_glb
 from cgvr.talkinghead import POLLY_VISEMES
-
-
-def run(capsys, *args: str | Path) -> subprocess.CompletedProcess[str]:  # type: ignore[no-untyped-def]
-    capsys.readouterr()
-    code = main([str(a) for a in args])
-    out = capsys.readouterr()
-    return subprocess.CompletedProcess(args, code, out.out, out.err)
-
-
-def one_error(out: subprocess.CompletedProcess[str]) -> str:
-    assert out.returncode == 2, out.stderr
-    errors = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]
-    assert len(errors) == 1 and "Traceback" not in out.stderr, out.stderr
-    return errors[0]
+from cgvr_testing import one_error
+from cgvr_testing import run_cli as run
 
 
 def test_talk_writes_glb_wav_and_speech_marks(capsys, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

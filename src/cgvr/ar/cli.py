@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -47,12 +48,18 @@ def _pattern(text: str) -> tuple[int, int]:
     return (a, b)
 
 
-def _intrinsics(args: argparse.Namespace, width: int, height: int):
-    from cgvr.ar.pose import Intrinsics
-
-    if args.calibration:
-        return Intrinsics.load(args.calibration).scaled_to(width, height)
-    return Intrinsics.from_fov(width, height, args.fov)
+def emit_tracking(
+    args: argparse.Namespace, out: dict[str, Any], lines: Callable[[], list[str]]
+) -> int:
+    """Print a tracking command's result (``track``, ``track-model``): ``out`` as the JSON
+    document, or ``lines()`` and a "wrote …" line for each output it was given (``-o``,
+    ``--poses``). Returns the exit code, 0."""
+    emit(
+        args,
+        out,
+        lambda: "\n".join([*lines(), *(f"wrote {p}" for p in (args.output, args.poses) if p)]),
+    )
+    return 0
 
 
 def _track(args: argparse.Namespace, params: dict[str, Any]) -> int:
@@ -94,21 +101,16 @@ def _track(args: argparse.Namespace, params: dict[str, Any]) -> int:
         "planes": [{"reference": s, **summary(r)} for s, r in zip(shown, results, strict=True)],
     }
 
-    def human() -> str:
+    def human() -> list[str]:
         lines = [f"{len(results[0])} frames at {out['fps']:.1f} fps (tracking + drawing)"]
         for p in out["planes"]:
             lines.append(
                 f"  {p['reference']}: tracked in {p['tracked']}/{p['frames']} frames, "
                 f"{p['mean_inliers']:.0f} inliers on average, {p['methods']}"
             )
-        if args.output:
-            lines.append(f"wrote {args.output}")
-        if args.poses:
-            lines.append(f"wrote {args.poses}")
-        return "\n".join(lines)
+        return lines
 
-    emit(args, out, human)
-    return 0
+    return emit_tracking(args, out, human)
 
 
 def _homography(args: argparse.Namespace) -> int:

@@ -84,39 +84,68 @@ def track_capture(
     drawing the objects into ``output`` (an .mp4 written atomically; None: no video). Returns
     (each plane's per-frame results, the intrinsics). Releases ``cap``; the work of both
     `cgvr ar track` and the ``ar-track`` job."""
-    from cgvr.ar.pipeline import PlaneTarget, track_frames
-    from cgvr.ar.pose import Intrinsics
+    from cgvr.ar.pipeline import PlaneTarget
     from cgvr.ar.render import make_object
     from cgvr.ar.tracker import Tracker
-    from cgvr.ar.video import VideoWriter, frames_of, read_image
+    from cgvr.ar.video import read_image
 
     cfg = tracker_config(params)
-    writer = None
     try:
-        if params["calibration"]:
-            intr = Intrinsics.load(params["calibration"]).scaled_to(info.width, info.height)
-        else:
-            intr = Intrinsics.from_fov(info.width, info.height, params["fov"])
+        intr = camera_intrinsics(
+            info.width, info.height, calibration=params["calibration"], fov=params["fov"]
+        )
         targets = []
         for k, (img, region, obj) in enumerate(planes):
             tracker = Tracker(read_image(img), region, intr, cfg, fps=info.fps, name=Path(img).name)
             shape = make_object(obj, size=params["object_size"], up=params["up"])
             targets.append(PlaneTarget(tracker, shape, color=COLORS[k % len(COLORS)]))
-        total = min(info.frames, limit) if info.frames and limit else (info.frames or limit)
-        if output is not None:
-            writer = VideoWriter(output, info.fps, (info.width, info.height))
-        try:
-            results = track_frames(frames_of(cap, limit), targets, fps=info.fps, total=total,
-                                   sink=writer, progress=progress)  # fmt: skip
-        except BaseException:
-            if writer:
-                writer.abort()
-            raise
-        if writer:
-            writer.close()
+        results = track_video(cap, info, targets, output=output, limit=limit, progress=progress)
     finally:
         cap.release()
     return results, intr
+
+
+def camera_intrinsics(
+    width: int, height: int, *, calibration: str | Path | None, fov: float
+) -> Any:
+    """The camera of a ``width`` x ``height`` video: a saved calibration (`cgvr ar calibrate`)
+    scaled to that size when one is given, else a pinhole with horizontal field of view
+    ``fov`` degrees."""
+    from cgvr.ar.pose import Intrinsics
+
+    if calibration:
+        return Intrinsics.load(calibration).scaled_to(width, height)
+    return Intrinsics.from_fov(width, height, fov)
+
+
+def track_video(
+    cap: Any,
+    info: Any,
+    targets: list[Any],
+    *,
+    output: Path | None,
+    limit: int | None,
+    progress: ProgressFn | None = None,
+) -> list[list[Any]]:
+    """Run the tracking ``targets`` (:class:`~cgvr.ar.pipeline.PlaneTarget`) over the frames of
+    ``cap`` (at most ``limit``), drawing into ``output`` (an .mp4 written atomically: any failure
+    leaves none; None: no video). Returns each target's per-frame results; ``cap`` stays open
+    (the caller releases it)."""
+    from cgvr.ar.pipeline import track_frames
+    from cgvr.ar.video import VideoWriter, frames_of
+
+    total = min(info.frames, limit) if info.frames and limit else (info.frames or limit)
+    writer = None if output is None else VideoWriter(output, info.fps, (info.width, info.height))
+    try:
+        results = track_frames(frames_of(cap, limit), targets, fps=info.fps, total=total,
+                               sink=writer, progress=progress)  # fmt: skip
+    except BaseException:
+        if writer:
+            writer.abort()
+        raise
+    if writer:
+        writer.close()
+    return results
 
 
 def run_ar_track(

@@ -8,7 +8,7 @@ import math
 import time
 from pathlib import Path
 
-from cgvr.core.command import add_command, emit
+from cgvr.core.command import add_command
 from cgvr.core.errors import InputError
 from cgvr.core.progress import progress_bar
 
@@ -28,11 +28,13 @@ def _four(text: str) -> tuple[float, float, float, float]:
 def _track_model(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from cgvr.ar.cli import emit_tracking
+    from cgvr.ar.jobs import camera_intrinsics, track_video
     from cgvr.ar.model import ModelTracker, ModelTrackerConfig, draw_model, load_model
-    from cgvr.ar.pipeline import PlaneTarget, summary, track_frames, write_poses
+    from cgvr.ar.pipeline import PlaneTarget, summary, write_poses
     from cgvr.ar.pose import Intrinsics
     from cgvr.ar.render import make_object
-    from cgvr.ar.video import VideoWriter, frames_of, open_video
+    from cgvr.ar.video import open_video
 
     if args.output is None and args.poses is None:
         raise InputError("give -o OUT.mp4 for the annotated video and/or --poses poses.csv")
@@ -48,10 +50,10 @@ def _track_model(args: argparse.Namespace) -> int:
         if args.intrinsics:
             fx, fy, cx, cy = args.intrinsics
             intr = Intrinsics(fx, fy, cx, cy, info.width, info.height)
-        elif args.calibration:
-            intr = Intrinsics.load(args.calibration).scaled_to(info.width, info.height)
         else:
-            intr = Intrinsics.from_fov(info.width, info.height, args.fov)
+            intr = camera_intrinsics(
+                info.width, info.height, calibration=args.calibration, fov=args.fov
+            )
         cfg = ModelTrackerConfig(edges=not args.no_edges, features=args.features)
         tracker = ModelTracker(model, intr, cfg, fps=info.fps, name=Path(args.model).name)
         extent = float(np.ptp(model.corners(), axis=0).max())
@@ -68,25 +70,13 @@ def _track_model(args: argparse.Namespace) -> int:
             return frame
 
         target = PlaneTarget(tracker, obj, overlay=overlay)
-        limit = args.max_frames or None
-        total = min(info.frames, limit) if info.frames and limit else (info.frames or limit)
-        writer = (
-            VideoWriter(args.output, info.fps, (info.width, info.height)) if args.output else None
-        )
         t0 = time.perf_counter()
-        try:
-            with progress_bar("Tracking") as bar:
-                (results,) = track_frames(
-                    frames_of(cap, limit), [target], fps=info.fps, total=total, sink=writer,
-                    progress=bar,
-                )  # fmt: skip
-        except BaseException:
-            if writer:
-                writer.abort()
-            raise
+        with progress_bar("Tracking") as bar:
+            (results,) = track_video(
+                cap, info, [target], output=args.output, limit=args.max_frames or None,
+                progress=bar,
+            )  # fmt: skip
         elapsed = time.perf_counter() - t0
-        if writer:
-            writer.close()
     finally:
         cap.release()
     if not results:
@@ -105,19 +95,10 @@ def _track_model(args: argparse.Namespace) -> int:
         **summary(results),
     }
 
-    def human() -> str:
-        lines = [
-            f"{out['frames']} frames at {out['fps']:.1f} fps (tracking + drawing); the object "
-            f"tracked in {out['tracked']}, {out['mean_inliers']:.0f} inliers on average"
-        ]
-        if args.output:
-            lines.append(f"wrote {args.output}")
-        if args.poses:
-            lines.append(f"wrote {args.poses}")
-        return "\n".join(lines)
-
-    emit(args, out, human)
-    return 0
+    return emit_tracking(args, out, lambda: [
+        f"{out['frames']} frames at {out['fps']:.1f} fps (tracking + drawing); the object "
+        f"tracked in {out['tracked']}, {out['mean_inliers']:.0f} inliers on average"
+    ])  # fmt: skip
 
 
 def register_model_commands(group: argparse._SubParsersAction) -> None:

@@ -28,20 +28,27 @@ class VideoInfo:
     frames: int  # as the container says (0 when unknown, e.g. a camera)
 
 
-def open_video(path: str | Path) -> tuple[cv2.VideoCapture, VideoInfo]:
-    """Open a video file; :class:`InputError` if it cannot be decoded."""
-    p = existing_file(path)
-    cap = cv2.VideoCapture(str(p))
+def _first_frame(cap: cv2.VideoCapture, refusal: str) -> np.ndarray:
+    """The capture's first frame; if it opens no frame, the capture is released and
+    :class:`InputError` says ``refusal``."""
     ok = cap.isOpened()
     frame = None
     if ok:
         ok, frame = cap.read()
     if not ok or frame is None:
         cap.release()
-        raise InputError(
-            f"{p}: cannot decode this file as video; give an MP4/WebM/AVI video "
-            "(H.264, VP8/9, MJPEG…)"
-        )
+        raise InputError(refusal)
+    return frame
+
+
+def open_video(path: str | Path) -> tuple[cv2.VideoCapture, VideoInfo]:
+    """Open a video file; :class:`InputError` if it cannot be decoded."""
+    p = existing_file(path)
+    cap = cv2.VideoCapture(str(p))
+    frame = _first_frame(
+        cap, f"{p}: cannot decode this file as video; give an MP4/WebM/AVI video (H.264, VP8/9, "
+        "MJPEG…)",
+    )  # fmt: skip
     cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
     fps = cap.get(cv2.CAP_PROP_FPS)
     info = VideoInfo(
@@ -56,16 +63,10 @@ def open_video(path: str | Path) -> tuple[cv2.VideoCapture, VideoInfo]:
 def open_camera(index: int) -> tuple[cv2.VideoCapture, VideoInfo]:
     """Open camera ``index``; :class:`InputError` if there is none or it gives no frame."""
     cap = cv2.VideoCapture(int(index))
-    ok = cap.isOpened()
-    frame = None
-    if ok:
-        ok, frame = cap.read()
-    if not ok or frame is None:
-        cap.release()
-        raise InputError(
-            f"camera {index} cannot be opened (no such device, or it is busy); check "
-            "`ls /dev/video*`, close other programs using it, or give a video file instead"
-        )
+    frame = _first_frame(
+        cap, f"camera {index} cannot be opened (no such device, or it is busy); check "
+        "`ls /dev/video*`, close other programs using it, or give a video file instead",
+    )  # fmt: skip
     fps = cap.get(cv2.CAP_PROP_FPS)
     return cap, VideoInfo(frame.shape[1], frame.shape[0], fps if 1 <= fps <= 240 else 30.0, 0)
 

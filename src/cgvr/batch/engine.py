@@ -233,8 +233,9 @@ def run_batch(
                 )
                 rep.failed_before += 1
         if todo:
-            _execute(job, todo, out, journal, rep, n_workers, backend_name, ray_address,
-                     retries, progress)  # fmt: skip
+            with _CtrlC() as ctrl_c:
+                _run_items(job, todo, out, journal, rep, n_workers, backend_name, ray_address,
+                           retries, progress, ctrl_c)  # fmt: skip
         rep.seconds = time.perf_counter() - t_start
         timed = [r for r in journal.records() if r.state == "done" and r.seconds is not None]
         timed.sort(key=lambda r: -(r.seconds or 0.0))
@@ -245,23 +246,6 @@ def run_batch(
         return rep
     finally:
         journal.close()
-
-
-def _execute(
-    job: FileJob,
-    todo: list[PlannedItem],
-    out: Path,
-    journal: Journal,
-    rep: BatchReport,
-    workers: int,
-    backend_name: str,
-    ray_address: str | None,
-    retries: int,
-    progress: ProgressFn | None,
-) -> None:
-    with _CtrlC() as ctrl_c:
-        _run_items(job, todo, out, journal, rep, workers, backend_name, ray_address, retries,
-                   progress, ctrl_c)  # fmt: skip
 
 
 class _CtrlC:
@@ -328,6 +312,43 @@ def _run_items(
         message = f"{rep.done}/{total} done, {rep.failed} failed, {rate:.2f} items/s{eta}"
         report(progress, finished / total, message)
 
+    def collect(handle: Any, *, draining: bool) -> None:
+        """Handle one finished task: its outputs moved in and the item marked done, or its
+        failure journalled (retried while attempts are left). ``draining``: after the first
+        Ctrl-C nothing new starts, so a lost worker's item is only marked interrupted and a
+        failed one is not queued again."""
+        nonlocal resetting
+        p = running.pop(handle)
+        rec = journal.get(p.item.key)
+        try:
+            result = backend.result(handle, rec.pid if rec else None)
+        except WorkerDied as died:
+            if draining:
+                journal.mark_interrupted(p.item.key)
+                return
+            if isinstance(backend, LocalBackend):
+                resetting = True
+            if getattr(died, "collateral", False):
+                journal.mark_interrupted(p.item.key)
+                queue.appendleft(p)
+                return
+            attempts = (rec.attempts if rec else 0) + 1
+            final = attempts > retries
+            msg = f"{died} (attempt {attempts} of {retries + 1})"
+            journal.mark_failed(p.item.key, msg, final=final, seconds=None)
+            if final:
+                _failed(rep, p, str(died) + f" on all {attempts} attempts")
+            else:
+                rep.retried += 1
+                queue.appendleft(p)
+            tell()
+            return
+        _finish(job, p, result, out, work_root, journal, rep, retries, queue)
+        if draining:
+            queue.clear()
+        else:
+            tell()
+
     try:
         try:
             while queue or running:
@@ -356,30 +377,7 @@ def _run_items(
                         continue
                     break
                 for handle in backend.wait(list(running), timeout=0.5):
-                    p = running.pop(handle)
-                    rec = journal.get(p.item.key)
-                    try:
-                        result = backend.result(handle, rec.pid if rec else None)
-                    except WorkerDied as died:
-                        if isinstance(backend, LocalBackend):
-                            resetting = True
-                        if getattr(died, "collateral", False):
-                            journal.mark_interrupted(p.item.key)
-                            queue.appendleft(p)
-                            continue
-                        attempts = (rec.attempts if rec else 0) + 1
-                        final = attempts > retries
-                        msg = f"{died} (attempt {attempts} of {retries + 1})"
-                        journal.mark_failed(p.item.key, msg, final=final, seconds=None)
-                        if final:
-                            _failed(rep, p, str(died) + f" on all {attempts} attempts")
-                        else:
-                            rep.retried += 1
-                            queue.appendleft(p)
-                        tell()
-                        continue
-                    _finish(job, p, result, out, work_root, journal, rep, retries, queue)
-                    tell()
+                    collect(handle, draining=False)
         except (KeyboardInterrupt, Cancelled) as stop:
             rep.interrupted = True
             stopping = True
@@ -397,15 +395,7 @@ def _run_items(
                     raise KeyboardInterrupt
                 while running:
                     for handle in backend.wait(list(running), timeout=0.5):
-                        p = running.pop(handle)
-                        rec = journal.get(p.item.key)
-                        try:
-                            result = backend.result(handle, rec.pid if rec else None)
-                        except WorkerDied:
-                            journal.mark_interrupted(p.item.key)
-                            continue
-                        _finish(job, p, result, out, work_root, journal, rep, retries, queue)
-                        queue.clear()
+                        collect(handle, draining=True)
             except KeyboardInterrupt:
                 backend.stop_now()
             for p in running.values():

@@ -95,11 +95,15 @@ def layout_ids(root: TreeNode | None) -> dict[int, tuple[float, float]]:
             lc.items.append(-lc.shift)
             rc.items.append(-rc.shift)
         contours[n.id] = (lc, rc)
-    # absolute positions, preorder
     lc_root = contours[root.id][0]
-    minx = min(v + lc_root.shift for v in lc_root.items)
+    return _place(root, -min(v + lc_root.shift for v in lc_root.items), offset)
+
+
+def _place(root: TreeNode, x0: float, offset: dict[int, float]) -> dict[int, tuple[float, float]]:
+    """Absolute positions, preorder: the root at ``x0``, each child at its parent's x plus its
+    ``offset`` (by node id), y = depth."""
     pos: dict[int, tuple[float, float]] = {}
-    todo: list[tuple[TreeNode, float, int]] = [(root, -minx, 0)]
+    todo: list[tuple[TreeNode, float, int]] = [(root, x0, 0)]
     while todo:
         n, x, y = todo.pop()
         pos[n.id] = (x, float(y))
@@ -144,16 +148,7 @@ def layout_naive(root: TreeNode | None) -> dict[int, tuple[float, float]]:
         else:
             lc, rc = [], []
         cont[n.id] = ([0.0, *lc], [0.0, *rc])
-    minx = min(cont[root.id][0])
-    pos: dict[int, tuple[float, float]] = {}
-    todo: list[tuple[TreeNode, float, int]] = [(root, -minx, 0)]
-    while todo:
-        n, x, y = todo.pop()
-        pos[n.id] = (x, float(y))
-        for c in (n.left, n.right):
-            if c is not None:
-                todo.append((c, x + offset[c.id], y + 1))
-    return pos
+    return _place(root, -min(cont[root.id][0]), offset)
 
 
 def extent(pos: dict[Any, tuple[float, float]]) -> tuple[float, float]:

@@ -23,6 +23,19 @@ DRIVER_PATH = CPP_DIR / "driver.cpp"
 #: How a step names its file: relative to the repository root.
 CPP_FILE = "src/cgvr/bst/cpp/bst.cpp"
 
+
+def _one_child_case(child: str, missing: str, occurrence: int) -> dict[str, tuple[str, str, int]]:
+    """deleteNode's case 2 for a node whose only child is on side ``child``: the test that the
+    ``missing`` side is empty, then ``temp = tree``, ``tree = tree->child``, ``delete temp``
+    (the right-child case comes first in the file, so its two shared lines are occurrence 0)."""
+    return {
+        f"delete.only_{child}": ("deleteNode", f"}} else if (tree->{missing} == nullptr) {{", 0),
+        f"delete.temp_{child}": ("deleteNode", "node* temp = tree;", occurrence),
+        f"delete.move_{child}": ("deleteNode", f"tree = tree->{child};", 0),
+        f"delete.free_{child}": ("deleteNode", "delete temp;", occurrence),
+    }
+
+
 #: kind -> (function, statement text without comment, which occurrence in that function).
 STATEMENTS: dict[str, tuple[str, str, int]] = {
     "insert.null": ("insert", "if (tree == nullptr) {", 0),
@@ -66,14 +79,8 @@ STATEMENTS: dict[str, tuple[str, str, int]] = {
     ),
     "delete.free_leaf": ("deleteNode", "delete tree;", 0),
     "delete.null_leaf": ("deleteNode", "tree = nullptr;", 0),
-    "delete.only_right": ("deleteNode", "} else if (tree->left == nullptr) {", 0),
-    "delete.temp_right": ("deleteNode", "node* temp = tree;", 0),
-    "delete.move_right": ("deleteNode", "tree = tree->right;", 0),
-    "delete.free_right": ("deleteNode", "delete temp;", 0),
-    "delete.only_left": ("deleteNode", "} else if (tree->right == nullptr) {", 0),
-    "delete.temp_left": ("deleteNode", "node* temp = tree;", 1),
-    "delete.move_left": ("deleteNode", "tree = tree->left;", 0),
-    "delete.free_left": ("deleteNode", "delete temp;", 1),
+    **_one_child_case("right", "left", 0),
+    **_one_child_case("left", "right", 1),
     "delete.successor": ("deleteNode", "node* temp = findMin(tree->right);", 0),
     "delete.copy_key": ("deleteNode", "tree->key = temp->key;", 0),
     "delete.copy_count": ("deleteNode", "tree->count = temp->count;", 0),

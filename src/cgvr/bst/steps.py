@@ -207,6 +207,82 @@ def _compare_steps(
     return "="
 
 
+#: How search and deleteNode narrate their descent: the "not found" return (``{key}``), where
+#: a true comparison leads (``{side}``), the step into the child (``{side}``, ``{node}``) and
+#: the end of the second false comparison (``{key}``, ``{node}``).
+_DESCENT: dict[str, tuple[str, str, str, str]] = {
+    "search": (
+        "Return nullptr: {key} is not in the tree (not found).",
+        "search the {side} subtree.",
+        "Call search on the {side} child of {node}.",
+        ": so {key} = {node}.",
+    ),
+    "delete": (
+        "Return nullptr: {key} is not in the tree (not found), nothing to delete.",
+        "delete from the {side} subtree.",
+        "Call deleteNode on the {side} child of {node}.",
+        ": found {key}, the node to delete.",
+    ),
+}
+
+
+def _visit_steps(
+    ctx: _Ctx, fn: str, node: _Node | None, parent: _Node | None, target: int, call: Frame
+) -> Generator[Step, None, str | None]:
+    """One level of the descent search and deleteNode share (paper §3 C–D), narrated as
+    :data:`_DESCENT` says: the nullptr test (an empty subtree ends in the "not found" return),
+    then, on a node, the comparisons of :func:`_compare_steps`. Returns "L", "R", "=" (found)
+    or None (not found)."""
+    missing, go, into, equal = _DESCENT[fn]
+    if node is None:
+        yield ctx.step(f"{fn}.null", "The subtree is empty (nullptr).", call, [parent])
+        yield ctx.step(f"{fn}.notfound", missing.format(key=target), call, [parent])
+        return None
+    yield ctx.step(f"{fn}.null", f"Visit {node.key}: not empty.", call, [node])
+    return (
+        yield from _compare_steps(
+            ctx, fn, target, node, call, go,
+            lambda n, side, child: into.format(side=side, node=n.key), equal,
+        )
+    )  # fmt: skip
+
+
+def _descend(
+    ctx: _Ctx,
+    fn: str,
+    name: str,
+    node: _Node | None,
+    parent: _Node | None,
+    side: str,
+    target: int,
+    call: Frame | None,
+) -> Generator[
+    Step, None, tuple[_Node | None, _Node | None, str, Frame, list[tuple[_Node, Frame]]]
+]:
+    """The recursive descent of search and deleteNode (C++ ``name``) unrolled: one call a level
+    (:func:`_visit_steps`) down to the target or an empty subtree. Returns the node found (None:
+    not found), its parent and side, the innermost call and the callers passed on the way (node,
+    frame), outermost first, for the returns."""
+    path: list[tuple[_Node, Frame]] = []
+    while True:
+        frame = push(call, f"{name}(tree={_lbl(node)}, target={target})")
+        went = yield from _visit_steps(ctx, fn, node, parent, target, frame)
+        if went is None or went == "=":
+            return (None if went is None else node), parent, side, frame, path
+        assert node is not None
+        path.append((node, frame))
+        parent, side, node, call = node, went, node.left if went == "L" else node.right, frame
+
+
+def _return_steps(
+    ctx: _Ctx, kind: str, path: list[tuple[_Node, Frame]], back: str
+) -> Iterator[Step]:
+    """The unrolled recursion returning, innermost call first: each caller on ``path`` (node,
+    its frame) has its child link set and returns its node (``back``, with ``{key}``)."""
+    for n, frame in reversed(path):
+        yield ctx.step(kind, back.format(key=n.key), frame, [n])
+
+
 def insert_steps(tree: BST, key: int) -> Iterator[Step]:
     """Insert ``key`` (paper §3 B): compare down to an empty spot, link a new node there."""
     key = check_key(key)
@@ -266,48 +342,23 @@ def insert_steps(tree: BST, key: int) -> Iterator[Step]:
             yield ctx.step("insert.dup", "Duplicates are not counted: do nothing.", call, [node])
         yield ctx.step("insert.return", f"Return {node.key} unchanged.", call, [node])
         break
-    for n, frame in reversed(path):
-        yield ctx.step(
-            "insert.return",
-            f"Back in insert({n.key}): the link is set; return {n.key} to the caller.",
-            frame,
-            [n],
-        )
+    yield from _return_steps(
+        ctx,
+        "insert.return",
+        path,
+        "Back in insert({key}): the link is set; return {key} to the caller.",
+    )
 
 
 def search_steps(tree: BST, key: int) -> Iterator[Step]:
     """Search for ``key`` (paper §3 C); a missing key ends in a "not found" step, not an error."""
     key = check_key(key)
     ctx = _Ctx(tree, f"search {key}")
-    node, parent = tree._root, None
-    call: Frame | None = None
-    while True:
-        call = push(call, f"search(tree={_lbl(node)}, target={key})")
-        if node is None:
-            yield ctx.step("search.null", "The subtree is empty (nullptr).", call, [parent])
-            yield ctx.step(
-                "search.notfound",
-                f"Return nullptr: {key} is not in the tree (not found).",
-                call,
-                [parent],
-            )
-            return
-        yield ctx.step("search.null", f"Visit {node.key}: not empty.", call, [node])
-        went = yield from _compare_steps(
-            ctx,
-            "search",
-            key,
-            node,
-            call,
-            "search the {side} subtree.",
-            lambda n, side, child: f"Call search on the {side} child of {n.key}.",
-            ": so {key} = {node}.",
-        )
-        if went != "=":
-            parent, node = node, node.left if went == "L" else node.right
-            continue
+    node, _, _, call, _ = yield from _descend(
+        ctx, "search", "search", tree._root, None, "L", key, None
+    )
+    if node is not None:
         yield ctx.step("search.found", f"Found {key}: return this node.", call, [node])
-        return
 
 
 def _extreme_steps(
@@ -365,148 +416,126 @@ def _delete_steps(
     call: Frame | None,
 ) -> Iterator[Step]:
     """deleteNode(tree=node, target) with its recursion unrolled (paper §3 D, Fig. 3)."""
+    found, parent, side, call, path = yield from _descend(
+        ctx, "delete", "deleteNode", node, parent, side, target, call
+    )
+    if found is not None:
+        yield from _remove_steps(ctx, found, parent, side, call)
+    yield from _return_steps(
+        ctx, "delete.return", path, "Back in deleteNode({key}): the link is set; return {key}."
+    )
+
+
+def _remove_steps(
+    ctx: _Ctx, node: _Node, parent: _Node | None, side: str, call: Frame
+) -> Iterator[Step]:
+    """deleteNode on the node holding the target: one copy less, or the leaf, one-child or
+    two-children case (paper §3 D, Fig. 3)."""
     tree = ctx.tree
-    path: list[tuple[_Node, Frame]] = []
-    while True:
-        call = push(call, f"deleteNode(tree={_lbl(node)}, target={target})")
-        if node is None:
-            yield ctx.step("delete.null", "The subtree is empty (nullptr).", call, [parent])
-            yield ctx.step(
-                "delete.notfound",
-                f"Return nullptr: {target} is not in the tree (not found), nothing to delete.",
-                call,
-                [parent],
-            )
-            break
-        yield ctx.step("delete.null", f"Visit {node.key}: not empty.", call, [node])
-        went = yield from _compare_steps(
-            ctx,
-            "delete",
-            target,
-            node,
-            call,
-            "delete from the {side} subtree.",
-            lambda n, side, child: f"Call deleteNode on the {side} child of {n.key}.",
-            ": found {key}, the node to delete.",
-        )
-        if went != "=":
-            path.append((node, call))
-            parent, side, node = node, went, node.left if went == "L" else node.right
-            continue
-        key = node.key
-        if node.count > 1:
-            yield ctx.step("delete.dup", f"{key} is in the tree {node.count} times.", call, [node])
-            node.count -= 1
-            tree._dirty(node)
-            yield ctx.step("delete.decrement", f"Remove one copy: {node.count} left.", call, [node])
-            yield ctx.step("delete.return", f"Return {key}.", call, [node])
-            break
-        yield ctx.step("delete.dup", f"{key} is in the tree once: remove the node.", call, [node])
-        left, right = node.left, node.right
-        if left is None and right is None:
-            yield ctx.step("delete.leaf", f"Case 1: {key} is a leaf (no children).", call, [node])
-            tree._replace(parent, side, None)
-            tree._freed(node)
-            yield ctx.step("delete.free_leaf", f"delete tree: node {key} is freed.", call, [parent])
-            yield ctx.step(
-                "delete.null_leaf",
-                "tree = nullptr: the caller gets an empty subtree.",
-                call,
-                [parent],
-            )
-            yield ctx.step("delete.return", "Return nullptr to the caller.", call, [parent])
-            break
-        yield ctx.step("delete.leaf", f"{key} is not a leaf.", call, [node])
-        if left is None or right is None:
-            child = right if left is None else left
-            assert child is not None
-            sfx = "right" if left is None else "left"
-            if left is None:
-                yield ctx.step(
-                    "delete.only_right",
-                    f"Case 2: {key} has only a right child, {child.key}.",
-                    call,
-                    [node, child],
-                    edge=(node, child),
-                )
-            else:
-                yield ctx.step("delete.only_right", f"{key} has a left child.", call, [node])
-                yield ctx.step(
-                    "delete.only_left",
-                    f"Case 2: {key} has only a left child, {child.key}.",
-                    call,
-                    [node, child],
-                    edge=(node, child),
-                )
-            yield ctx.step(f"delete.temp_{sfx}", f"temp = tree: remember node {key}.", call, [node])
-            tree._replace(parent, side, child)
-            tree._freed(node)
-            yield ctx.step(
-                f"delete.move_{sfx}",
-                f"tree = tree->{sfx}: {child.key} takes the place of {key}.",
-                call,
-                [child],
-            )
-            yield ctx.step(
-                f"delete.free_{sfx}", f"delete temp: node {key} is freed.", call, [child]
-            )
-            yield ctx.step("delete.return", f"Return {child.key} to the caller.", call, [child])
-            break
-        yield ctx.step("delete.only_right", f"{key} has a left child.", call, [node])
-        yield ctx.step("delete.only_left", f"{key} has a right child too.", call, [node])
-        assert right is not None
-        yield ctx.step(
-            "delete.successor",
-            f"Case 3: {key} has two children. Find the minimum "
-            f"of its right subtree (rooted at {right.key}).",
-            call,
-            [node, right],
-            edge=(node, right),
-        )
-        succ: _Node | None = None
-        for item in _extreme_steps(ctx, right, call, "min"):
-            if isinstance(item, Step):
-                yield item
-            else:
-                succ = item
-        assert succ is not None
-        node.key = succ.key
+    key = node.key
+    if node.count > 1:
+        yield ctx.step("delete.dup", f"{key} is in the tree {node.count} times.", call, [node])
+        node.count -= 1
         tree._dirty(node)
+        yield ctx.step("delete.decrement", f"Remove one copy: {node.count} left.", call, [node])
+        yield ctx.step("delete.return", f"Return {key}.", call, [node])
+        return
+    yield ctx.step("delete.dup", f"{key} is in the tree once: remove the node.", call, [node])
+    left, right = node.left, node.right
+    if left is None and right is None:
+        yield ctx.step("delete.leaf", f"Case 1: {key} is a leaf (no children).", call, [node])
+        tree._replace(parent, side, None)
+        tree._freed(node)
+        yield ctx.step("delete.free_leaf", f"delete tree: node {key} is freed.", call, [parent])
         yield ctx.step(
-            "delete.copy_key",
-            f"temp is {succ.key}: copy its key into the node of {key}, which now holds {succ.key}.",
+            "delete.null_leaf",
+            "tree = nullptr: the caller gets an empty subtree.",
             call,
-            [node, succ],
-            move=(succ.id, node.id),
+            [parent],
         )
-        node.count = succ.count
-        tree._dirty(node)
-        yield ctx.step("delete.copy_count", f"Copy its count ({succ.count}) too.", call, [node])
-        succ.count = 1
-        tree._dirty(succ)
+        yield ctx.step("delete.return", "Return nullptr to the caller.", call, [parent])
+        return
+    yield ctx.step("delete.leaf", f"{key} is not a leaf.", call, [node])
+    if left is None or right is None:
+        child = right if left is None else left
+        assert child is not None
+        sfx = "right" if left is None else "left"
+        if left is None:
+            yield ctx.step(
+                "delete.only_right",
+                f"Case 2: {key} has only a right child, {child.key}.",
+                call,
+                [node, child],
+                edge=(node, child),
+            )
+        else:
+            yield ctx.step("delete.only_right", f"{key} has a left child.", call, [node])
+            yield ctx.step(
+                "delete.only_left",
+                f"Case 2: {key} has only a left child, {child.key}.",
+                call,
+                [node, child],
+                edge=(node, child),
+            )
+        yield ctx.step(f"delete.temp_{sfx}", f"temp = tree: remember node {key}.", call, [node])
+        tree._replace(parent, side, child)
+        tree._freed(node)
         yield ctx.step(
-            "delete.reset_count",
-            f"temp->count = 1, so that the next call removes the node of {succ.key}, not one copy.",
+            f"delete.move_{sfx}",
+            f"tree = tree->{sfx}: {child.key} takes the place of {key}.",
             call,
-            [succ],
+            [child],
         )
-        yield ctx.step(
-            "delete.remove_successor",
-            f"Now delete the old {succ.key} from the right subtree.",
-            call,
-            [node, node.right],
-            edge=(node, node.right),
-        )
-        yield from _delete_steps(ctx, node.right, node, "R", succ.key, call)
-        yield ctx.step("delete.return", f"Return {node.key} to the caller.", call, [node])
-        break
-    for n, frame in reversed(path):
-        yield ctx.step(
-            "delete.return",
-            f"Back in deleteNode({n.key}): the link is set; return {n.key}.",
-            frame,
-            [n],
-        )
+        yield ctx.step(f"delete.free_{sfx}", f"delete temp: node {key} is freed.", call, [child])
+        yield ctx.step("delete.return", f"Return {child.key} to the caller.", call, [child])
+        return
+    yield ctx.step("delete.only_right", f"{key} has a left child.", call, [node])
+    yield ctx.step("delete.only_left", f"{key} has a right child too.", call, [node])
+    assert right is not None
+    yield ctx.step(
+        "delete.successor",
+        f"Case 3: {key} has two children. Find the minimum "
+        f"of its right subtree (rooted at {right.key}).",
+        call,
+        [node, right],
+        edge=(node, right),
+    )
+    succ: _Node | None = None
+    for item in _extreme_steps(ctx, right, call, "min"):
+        if isinstance(item, Step):
+            yield item
+        else:
+            succ = item
+    assert succ is not None
+    node.key = succ.key
+    tree._dirty(node)
+    yield ctx.step(
+        "delete.copy_key",
+        f"temp is {succ.key}: copy its key into the node of {key}, which now holds {succ.key}.",
+        call,
+        [node, succ],
+        move=(succ.id, node.id),
+    )
+    node.count = succ.count
+    tree._dirty(node)
+    yield ctx.step("delete.copy_count", f"Copy its count ({succ.count}) too.", call, [node])
+    succ.count = 1
+    tree._dirty(succ)
+    yield ctx.step(
+        "delete.reset_count",
+        f"temp->count = 1, so that the next call removes the node of {succ.key}, not one copy.",
+        call,
+        [succ],
+    )
+    yield ctx.step(
+        "delete.remove_successor",
+        f"Now delete the old {succ.key} from the right subtree.",
+        call,
+        [node, node.right],
+        edge=(node, node.right),
+    )
+    yield from _delete_steps(ctx, node.right, node, "R", succ.key, call)
+    yield ctx.step("delete.return", f"Return {node.key} to the caller.", call, [node])
 
 
 def delete_steps(tree: BST, key: int) -> Iterator[Step]:

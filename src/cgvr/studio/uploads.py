@@ -20,9 +20,10 @@ import secrets
 import shutil
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Protocol, TypeVar
 
 from fastapi import Depends, Request, UploadFile
 from starlette.exceptions import HTTPException
@@ -30,6 +31,8 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from cgvr.core.errors import CgvrError, InputError, TooLargeError, UnsupportedMediaError
 from cgvr.core.io import MiB, atomic_write, safe_filename, sniff_format
+
+T = TypeVar("T")
 
 CHUNK = 1024 * 1024
 #: Multipart framing and small form fields on top of the file itself.
@@ -184,6 +187,27 @@ class UploadStore:
             self._items[upload_id] = (time.time(), up)
         self.prune()  # at most ``keep``, this one (the newest) among them
         return up
+
+    async def receive_checked(
+        self,
+        file: UploadFile,
+        check: Callable[[Path], T],
+        *,
+        kinds: set[str] | frozenset[str],
+        max_bytes: int | None = None,
+    ) -> tuple[Upload, T]:
+        """:meth:`receive`, then ``check(path)`` in a worker thread (parse it, read its header:
+        so a bad file is refused now, not when a job uses it). Returns the upload and what
+        ``check`` returned; if ``check`` raises, the upload is forgotten at once and the error
+        goes on (an :class:`~cgvr.core.errors.InputError` is the client's 4xx)."""
+        from starlette.concurrency import run_in_threadpool
+
+        up = await self.receive(file, kinds=kinds, max_bytes=max_bytes)
+        try:
+            return up, await run_in_threadpool(check, up.path)
+        except BaseException:
+            self.discard(up.id)
+            raise
 
     def get(self, upload_id: str, *, kinds: set[str] | frozenset[str] | None = None) -> Upload:
         """The upload with this id (404 if unknown or expired; 415 if not of ``kinds``)."""
@@ -344,13 +368,10 @@ async def receive_recording(
     """Receive a recording, check it decodes and lasts at most ``max_seconds`` ("the studio
     ``verb`` up to …, ``longer``"); a refused one is forgotten at once. Returns the page's
     JSON: upload id, name, size, duration, sample rate."""
-    from starlette.concurrency import run_in_threadpool
+    from cgvr.core.audio import AudioInfo, audio_info
 
-    from cgvr.core.audio import audio_info
-
-    up = await uploads.receive(file, kinds=AUDIO_KINDS)
-    try:
-        info = await run_in_threadpool(audio_info, up.path)
+    def check(path: Path) -> AudioInfo:
+        info = audio_info(path)
         if info.frames == 0 and not allow_empty:
             raise InputError("the recording is empty (0 samples)")
         if info.duration > max_seconds:
@@ -358,9 +379,9 @@ async def receive_recording(
                 f"the recording lasts {info.duration:.0f} s; the studio {verb} up to "
                 f"{max_seconds:.0f} s ({longer})"
             )
-    except BaseException:
-        uploads.discard(up.id)
-        raise
+        return info
+
+    up, info = await uploads.receive_checked(file, check, kinds=AUDIO_KINDS)
     return {
         "upload": up.id,
         "name": up.client_name or up.path.name,
@@ -368,3 +389,42 @@ async def receive_recording(
         "duration": round(info.duration, 3),
         "sample_rate": info.sample_rate,
     }
+
+
+@dataclass(frozen=True)
+class ChosenRecording:
+    """What a speech page's job runs on: an uploaded recording or the sample sentence.
+
+    ``inputs`` are the files the job copies into its folder (the upload, none for the sample),
+    ``src`` the upload's name there (``workdir / src``), ``shown`` the name the user knows it by
+    and ``transcript`` the text to align (the sample's own text when none is given for it).
+    """
+
+    sample: bool
+    inputs: list[Path]
+    src: str
+    shown: str
+    transcript: str | None
+
+
+class RecordingRequest(Protocol):
+    """A speech page's job request: the sample sentence, or an audio upload and its text."""
+
+    sample: bool
+    upload: str | None
+    transcript: str | None
+
+
+def choose_recording(
+    uploads: UploadStore, request: RecordingRequest, *, sample_text: str, refusal: str
+) -> ChosenRecording:
+    """The recording a job ``request`` names (``upload``: an audio upload's id) or the sample
+    (whose text is ``sample_text`` unless the request gives one). Neither is refused with
+    ``refusal`` (what to do); a blank transcript counts as none."""
+    if not request.sample and not request.upload:
+        raise InputError(refusal)
+    text = (request.transcript or "").strip() or None
+    if request.sample:
+        return ChosenRecording(True, [], "", "sample", sample_text if text is None else text)
+    up = uploads.get(request.upload or "", kinds=AUDIO_KINDS)
+    return ChosenRecording(False, [up.path], up.path.name, up.client_name or up.path.name, text)

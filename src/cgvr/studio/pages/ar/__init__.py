@@ -8,7 +8,6 @@ and object itself. Uses only the public API of :mod:`cgvr.ar`.
 
 from __future__ import annotations
 
-import asyncio
 import json
 import logging
 import secrets
@@ -17,11 +16,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
-from urllib.parse import urlsplit
 
 import cv2
 import numpy as np
-from fastapi import APIRouter, Request, UploadFile, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Request, UploadFile, WebSocket
 from fastapi.responses import Response
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
@@ -40,11 +38,12 @@ from cgvr.ar import (
 )
 from cgvr.ar.pipeline import summary
 from cgvr.ar.video import VideoWriter, frames_of, open_video, read_image
-from cgvr.core.errors import CgvrError, InputError, TooLargeError
+from cgvr.core.errors import InputError, TooLargeError
 from cgvr.core.io import write_text_atomic
 from cgvr.core.progress import ProgressFn
 from cgvr.studio.jobs import Jobs
 from cgvr.studio.registry import StudioPage
+from cgvr.studio.sockets import same_origin, socket_errors
 from cgvr.studio.uploads import Upload, UploadNotFound, Uploads
 
 IMAGE_KINDS = frozenset({"png", "jpeg", "bmp", "webp"})
@@ -369,11 +368,6 @@ def live_end(session_id: str) -> dict[str, bool]:
         return {"ended": _sessions.pop(session_id, None) is not None}
 
 
-def _origin_ok(ws: WebSocket) -> bool:
-    origin = ws.headers.get("origin")
-    return origin is None or urlsplit(origin).netloc == ws.headers.get("host", "")
-
-
 @router.websocket("/live")
 async def live(ws: WebSocket) -> None:
     """Binary JPEG/PNG frames in, one JSON answer per frame out (outline, pose, K, inliers).
@@ -381,12 +375,16 @@ async def live(ws: WebSocket) -> None:
     Query: ``reference`` (upload id), optional ``region=x,y,w,h`` and ``fov``. Errors are sent
     as ``{"error": ...}`` and the socket is closed with code 1008 (policy) / 1011 (ours).
     """
-    if not _origin_ok(ws):
+    if not same_origin(ws):
         await ws.close(code=1008)
         return
     await ws.accept()
     uploads = ws.app.state.uploads
-    try:
+    async with socket_errors(
+        ws,
+        failed="AR live tracking failed",
+        internal="internal error while tracking; see the studio's log",
+    ):
         q = ws.query_params
         up = uploads.get(q.get("reference", ""), kinds=IMAGE_KINDS)
         region = None
@@ -405,21 +403,6 @@ async def live(ws: WebSocket) -> None:
             frame = _decode_frame(await ws.receive_bytes())
             answer = await run_in_threadpool(_live_answer, tracker, frame, fov)
             await ws.send_text(json.dumps(answer))
-    except WebSocketDisconnect:
-        return
-    except CgvrError as exc:
-        await _close_with(ws, str(exc), 1008)
-    except Exception:
-        log.exception("cgvr studio: AR live tracking failed")
-        await _close_with(ws, "internal error while tracking; see the studio's log", 1011)
-
-
-async def _close_with(ws: WebSocket, message: str, code: int) -> None:
-    try:
-        await ws.send_text(json.dumps({"error": message}))
-        await ws.close(code=code)
-    except (RuntimeError, WebSocketDisconnect, asyncio.CancelledError):
-        pass
 
 
 PAGE = StudioPage(

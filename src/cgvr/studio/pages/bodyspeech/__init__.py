@@ -56,7 +56,7 @@ from cgvr.face.avatar import load_avatar, render_avatar_face
 from cgvr.speech import synthesize
 from cgvr.studio.jobs import JobNotFound, Jobs
 from cgvr.studio.registry import StudioPage
-from cgvr.studio.uploads import AUDIO_KINDS, Uploads, receive_recording
+from cgvr.studio.uploads import Uploads, choose_recording, receive_recording
 
 MAX_SECONDS = 300.0
 SAMPLE_TEXT = (
@@ -152,12 +152,7 @@ def setup() -> dict[str, Any]:
 @router.post("/bvh")
 async def upload_bvh(file: UploadFile, uploads: Uploads) -> dict[str, Any]:
     """A motion database (BVH; typed by content), parsed now so a bad file is refused here."""
-    up = await uploads.receive(file, kinds={"bvh"})
-    try:
-        motion = await run_in_threadpool(read_bvh, up.path)
-    except BaseException:
-        uploads.discard(up.id)
-        raise
+    up, motion = await uploads.receive_checked(file, read_bvh, kinds={"bvh"})
     return {
         "upload": up.id,
         "name": up.client_name or up.path.name,
@@ -174,12 +169,9 @@ ANNOTATION_KINDS = frozenset({"json", "csv"})
 @router.post("/annotation")
 async def upload_annotation(file: UploadFile, uploads: Uploads) -> dict[str, Any]:
     """A gesture annotation file (cgvr.gesture's documented JSON or CSV) for an uploaded BVH."""
-    up = await uploads.receive(file, kinds=ANNOTATION_KINDS, max_bytes=8 * 1024 * 1024)
-    try:
-        await run_in_threadpool(_gesture().read_annotation, up.path)
-    except BaseException:
-        uploads.discard(up.id)
-        raise
+    up, _ = await uploads.receive_checked(
+        file, _gesture().read_annotation, kinds=ANNOTATION_KINDS, max_bytes=8 * 1024 * 1024
+    )
     return {"upload": up.id, "name": up.client_name or up.path.name}
 
 
@@ -423,11 +415,15 @@ def _focus() -> list[float]:
     return [round(float(x), 4) for x in head]
 
 
+#: What a generation without a recording is told.
+REFUSAL = "choose a recording to upload, or use the sample sentence"
+
+
 @router.post("/generate")
 def generate_job(body: GenerateRequest, uploads: Uploads, jobs: Jobs) -> dict[str, str]:
     """Start a generation: speech → gestures + face → glb, audio, BVH, CSV, timeline, plot."""
     if not body.sample and not body.upload:
-        raise InputError("choose a recording to upload, or use the sample sentence")
+        raise InputError(REFUSAL)  # before the profile's errors
     profile = _load_named(body.profile)  # a missing or damaged profile is refused now
     params = BodySpeechParams(
         strength_threshold=body.strength_threshold,
@@ -436,14 +432,8 @@ def generate_job(body: GenerateRequest, uploads: Uploads, jobs: Jobs) -> dict[st
         face_emphasis=body.face_emphasis,
         seed=body.seed,
     ).checked()
-    transcript = (body.transcript or "").strip() or None
-    inputs: list[Path] = []
-    src, shown = "", "sample"
-    if not body.sample:
-        up = uploads.get(body.upload or "", kinds=AUDIO_KINDS)
-        inputs, src, shown = [up.path], up.path.name, up.client_name or up.path.name
-    elif transcript is None:
-        transcript = SAMPLE_TEXT
+    chosen = choose_recording(uploads, body, sample_text=SAMPLE_TEXT, refusal=REFUSAL)
+    src, shown, transcript = chosen.src, chosen.shown, chosen.transcript
 
     def job(progress: ProgressFn, workdir: Path) -> dict[str, Any]:
         if body.sample:
@@ -492,7 +482,7 @@ def generate_job(body: GenerateRequest, uploads: Uploads, jobs: Jobs) -> dict[st
             ],
         }
 
-    j = jobs.submit(job, title=f"BodySpeech: {shown}", inputs=inputs)
+    j = jobs.submit(job, title=f"BodySpeech: {shown}", inputs=chosen.inputs)
     with _lock:
         _generations[j.id] = {
             "job": j.id,

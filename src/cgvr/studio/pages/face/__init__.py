@@ -17,7 +17,6 @@ from fastapi import APIRouter, UploadFile
 from pydantic import BaseModel, Field
 
 from cgvr.core.audio import load_audio, save_audio
-from cgvr.core.errors import InputError
 from cgvr.core.io import safe_filename, write_bytes_atomic, write_text_atomic
 from cgvr.core.progress import ProgressFn, scaled
 from cgvr.face import (
@@ -34,10 +33,13 @@ from cgvr.face.avatar import load_avatar
 from cgvr.speech import analyze, synthesize
 from cgvr.studio.jobs import Jobs
 from cgvr.studio.registry import StudioPage
-from cgvr.studio.uploads import AUDIO_KINDS, Uploads, receive_recording
+from cgvr.studio.uploads import Uploads, choose_recording, receive_recording
 
 MAX_SECONDS = 300.0
 SAMPLE_TEXT = "Bob made a huge mistake, but nobody saw it. Now he wonders what to do."
+
+#: What a job request without a recording is told.
+REFUSAL = "choose a recording to upload, or animate the sample sentence"
 
 router = APIRouter()
 
@@ -94,16 +96,8 @@ def visemes_png() -> Any:
 @router.post("/animate")
 def animate_job(body: LipsyncRequest, uploads: Uploads, jobs: Jobs) -> dict[str, str]:
     """Start the job: speech analysis → face animation → glb, Rhubarb TSV/JSON, CSV."""
-    if not body.sample and not body.upload:
-        raise InputError("choose a recording to upload, or animate the sample sentence")
-    transcript = (body.transcript or "").strip() or None
-    inputs: list[Path] = []
-    src, shown = "", "sample"
-    if not body.sample:
-        up = uploads.get(body.upload or "", kinds=AUDIO_KINDS)
-        inputs, src, shown = [up.path], up.path.name, up.client_name or up.path.name
-    elif transcript is None:
-        transcript = SAMPLE_TEXT
+    chosen = choose_recording(uploads, body, sample_text=SAMPLE_TEXT, refusal=REFUSAL)
+    src, shown, transcript = chosen.src, chosen.shown, chosen.transcript
     # Our own sample text always matches our own sample speech: if it ever failed to align,
     # that would be our fault, so the sample falls back quietly (the page still says so).
     fallback = body.fallback or (body.sample and transcript == SAMPLE_TEXT)
@@ -169,7 +163,7 @@ def animate_job(body: LipsyncRequest, uploads: Uploads, jobs: Jobs) -> dict[str,
             "outputs": outputs,
         }
 
-    return {"job": jobs.submit(job, title="Animating the face", inputs=inputs).id}
+    return {"job": jobs.submit(job, title="Animating the face", inputs=chosen.inputs).id}
 
 
 PAGE = StudioPage(

@@ -20,7 +20,7 @@ from typing import Any, Literal
 from urllib.parse import urlsplit
 
 import numpy as np
-from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, WebSocket
 from pydantic import BaseModel, Field
 
 from cgvr.core.errors import CgvrError, InputError
@@ -37,6 +37,7 @@ from cgvr.plasma.sim import (
 )
 from cgvr.studio.jobs import Jobs
 from cgvr.studio.registry import StudioPage
+from cgvr.studio.sockets import socket_errors
 
 log = logging.getLogger("cgvr.studio")
 router = APIRouter()
@@ -174,37 +175,28 @@ async def live(ws: WebSocket) -> None:
     await ws.accept()
     session: LiveSession | None = None
     try:
-        n, seed, params = _live_params(ws.query_params)
-        session = await asyncio.to_thread(LiveSession, n, seed, params)
-        await ws.send_text(json.dumps({"ready": True, "n": n, "device": session.device}))
-        while True:
-            msg = await ws.receive_text()
-            if session.error:
-                raise InputError(session.error)
-            if msg == "frame":
-                with session.lock:
-                    frame = session.frame
-                await ws.send_bytes(frame)
-            elif msg == "stats":
-                await ws.send_text(json.dumps({"stats": await asyncio.to_thread(session.stats)}))
-    except WebSocketDisconnect:
-        pass
-    except CgvrError as exc:
-        await _close_with(ws, str(exc), 1008)
-    except Exception:
-        log.exception("cgvr studio: plasma live session failed")
-        await _close_with(ws, "internal error in the live session; see the studio's log", 1011)
+        async with socket_errors(
+            ws,
+            failed="plasma live session failed",
+            internal="internal error in the live session; see the studio's log",
+        ):
+            n, seed, params = _live_params(ws.query_params)
+            session = await asyncio.to_thread(LiveSession, n, seed, params)
+            await ws.send_text(json.dumps({"ready": True, "n": n, "device": session.device}))
+            while True:
+                msg = await ws.receive_text()
+                if session.error:
+                    raise InputError(session.error)
+                if msg == "frame":
+                    with session.lock:
+                        frame = session.frame
+                    await ws.send_bytes(frame)
+                elif msg == "stats":
+                    stats = await asyncio.to_thread(session.stats)
+                    await ws.send_text(json.dumps({"stats": stats}))
     finally:
         if session is not None:
             await asyncio.to_thread(session.close)
-
-
-async def _close_with(ws: WebSocket, message: str, code: int) -> None:
-    try:
-        await ws.send_text(json.dumps({"error": message}))
-        await ws.close(code=code)
-    except (RuntimeError, WebSocketDisconnect, asyncio.CancelledError):
-        pass
 
 
 class VideoRequest(BaseModel):

@@ -22,12 +22,13 @@ from fastapi.responses import Response
 from pydantic import BaseModel, Field
 
 from cgvr.core.audio import load_audio, save_audio
-from cgvr.core.errors import CgvrError, InputError
+from cgvr.core.errors import CgvrError
 from cgvr.core.io import safe_filename, write_text_atomic
 from cgvr.core.progress import ProgressFn, scaled
 from cgvr.speech import (
     AccentParams,
     Prosody,
+    SpeechAnalysis,
     accents_of,
     align_phonemes,
     extract_prosody,
@@ -37,7 +38,7 @@ from cgvr.speech.plot import render_figure
 from cgvr.speech.textgrid import write_textgrid
 from cgvr.studio.jobs import Jobs
 from cgvr.studio.registry import StudioPage
-from cgvr.studio.uploads import AUDIO_KINDS, Uploads, receive_recording
+from cgvr.studio.uploads import Uploads, choose_recording, receive_recording
 
 #: Recordings longer than this are refused by the page (the CLI takes up to an hour).
 MAX_SECONDS = 600.0
@@ -48,6 +49,9 @@ SAMPLE_TEXT = (
     "Speaking avatars need gestures. This system finds the pitch accents in any speech, "
     "and the strongest ones drive the biggest movements."
 )
+
+#: What a job request without a recording is told.
+REFUSAL = "choose a recording to upload, or analyze the sample sentence"
 
 router = APIRouter()
 
@@ -139,8 +143,9 @@ def _curve(c, step: int = 1) -> dict[str, list]:  # type: ignore[no-untyped-def]
     }
 
 
-def _selection(entry: _Entry, params: AccentParams) -> dict[str, Any]:
-    result = accents_of(
+def _accents(entry: _Entry, params: AccentParams) -> SpeechAnalysis:
+    """The pitch accents of a kept analysis at ``params`` (the sliders' values)."""
+    return accents_of(
         entry.prosody,
         params,
         entry.words,
@@ -149,6 +154,10 @@ def _selection(entry: _Entry, params: AccentParams) -> dict[str, Any]:
         name=entry.name,
         sample_rate=entry.rate,
     )
+
+
+def _selection(entry: _Entry, params: AccentParams) -> dict[str, Any]:
+    result = _accents(entry, params)
     return {
         "accents": [a.to_dict() | {"word_index": a.word_index} for a in result.accents],
         "voiced": [v.to_dict() for v in result.voiced],
@@ -189,19 +198,8 @@ async def upload_audio(file: UploadFile, uploads: Uploads) -> dict[str, Any]:
 def analyze_job(body: AnalyzeRequest, uploads: Uploads, jobs: Jobs) -> dict[str, str]:
     """Start the analysis job: prosody + phones; outputs Fig. 5 PNG, JSON and TextGrid."""
     base = body.params({"pitch_floor": body.pitch_floor, "pitch_ceiling": body.pitch_ceiling})
-    if not body.sample and not body.upload:
-        raise InputError("choose a recording to upload, or analyze the sample sentence")
-    transcript = (body.transcript or "").strip() or None
-    inputs: list[Path] = []
-    src_name = ""
-    shown = "sample"
-    if not body.sample:
-        up = uploads.get(body.upload or "", kinds=AUDIO_KINDS)
-        inputs = [up.path]
-        src_name = up.path.name
-        shown = up.client_name or up.path.name
-    elif transcript is None:
-        transcript = SAMPLE_TEXT
+    chosen = choose_recording(uploads, body, sample_text=SAMPLE_TEXT, refusal=REFUSAL)
+    src_name, shown, transcript = chosen.src, chosen.shown, chosen.transcript
 
     def job(progress: ProgressFn, workdir: Path) -> dict[str, Any]:
         outputs = []
@@ -250,7 +248,7 @@ def analyze_job(body: AnalyzeRequest, uploads: Uploads, jobs: Jobs) -> dict[str,
         progress(1.0, "done")
         return {**_view(key, entry, base), "notes": result.notes, "outputs": outputs}
 
-    return {"job": jobs.submit(job, title="Analyzing speech", inputs=inputs).id}
+    return {"job": jobs.submit(job, title="Analyzing speech", inputs=chosen.inputs).id}
 
 
 @router.post("/analysis/{key}/accents")
@@ -272,15 +270,7 @@ def figure(
     params = AccentParams(
         strength_threshold=strength_threshold, min_gap=min_gap, pause_reward=pause_reward
     ).checked()
-    result = accents_of(
-        entry.prosody,
-        params,
-        entry.words,
-        entry.phones,
-        entry.source,
-        name=entry.name,
-        sample_rate=entry.rate,
-    )
+    result = _accents(entry, params)
     png = render_figure(result, entry.samples, entry.rate)
     return Response(
         png, media_type="image/png", headers={"Content-Disposition": 'inline; filename="fig5.png"'}

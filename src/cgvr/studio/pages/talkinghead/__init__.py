@@ -29,7 +29,6 @@ from collections.abc import Iterator
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
-from urllib.parse import urlsplit
 
 import numpy as np
 from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
@@ -43,6 +42,7 @@ from cgvr.core.progress import ProgressFn
 from cgvr.face import default_profile, idle_behaviour
 from cgvr.studio.jobs import Jobs
 from cgvr.studio.registry import StudioPage
+from cgvr.studio.sockets import same_origin
 from cgvr.talkinghead import TalkingHead
 from cgvr.talkinghead.files import talk_to_files
 from cgvr.talkinghead.head import default_head
@@ -153,11 +153,6 @@ def render(body: RenderRequest, jobs: Jobs) -> dict[str, str]:
     return {"job": jobs.submit(job, title="Rendering the message").id}
 
 
-def _origin_ok(ws: WebSocket) -> bool:
-    origin = ws.headers.get("origin")
-    return origin is None or urlsplit(origin).netloc == ws.headers.get("host", "")
-
-
 def _pack(chunk: Any, fps: float, audio: bool = True) -> bytes:
     """One chunk as the binary message the page reads (``audio=False``: the timeline only,
     ``n_samples`` still says how long the chunk's audio is)."""
@@ -223,7 +218,7 @@ async def stream(ws: WebSocket) -> None:
     while it arrives); chunks out;
     ``{"type": "played", t}`` in while playing; ``{"type": "stop"}`` ends the speech early.
     Errors: ``{"type": "error"}``."""
-    if not _origin_ok(ws):
+    if not same_origin(ws):
         await ws.close(code=1008)
         return
     await ws.accept()

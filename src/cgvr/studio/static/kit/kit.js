@@ -312,6 +312,18 @@ export function runJob(jobId, { container, onProgress, title = "Working", errorB
   });
 }
 
+/**
+ * Start a job with a POST of `body` to `url` (the studio answers {job: id}) and follow it in
+ * `container`, emptied first so it shows this job's panel only. Resolves with the final job
+ * JSON as runJob does. A refused request is shown in `errorBox` and thrown (StudioError); a
+ * failed job's error goes to `jobErrorBox` (by default, the job's own panel).
+ */
+export async function startJob(url, body, { container, title, errorBox, jobErrorBox } = {}) {
+  const { job } = await postJSON(url, body, { errorBox });
+  container.replaceChildren();
+  return runJob(job, { container, title, errorBox: jobErrorBox });
+}
+
 /** A download link for a job output ({name, url, size}). */
 export function downloadLink(output, label) {
   const text = label ?? `Download ${output.name}`;
@@ -323,6 +335,22 @@ export function downloadLink(output, label) {
 export function facts(rows) {
   return el("dl", { class: "kit-facts" },
     rows.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
+}
+
+/**
+ * Size `canvas`' backing store to its CSS box times the device pixel ratio (at least 1 x 1)
+ * so drawings stay sharp, and return {ctx, W, H, dpr}: its 2-D context, cleared, and the size
+ * in device pixels.
+ */
+export function fitCanvas(canvas) {
+  const dpr = window.devicePixelRatio || 1;
+  const W = Math.max(1, Math.round(canvas.clientWidth * dpr));
+  const H = Math.max(1, Math.round(canvas.clientHeight * dpr));
+  if (canvas.width !== W) canvas.width = W;
+  if (canvas.height !== H) canvas.height = H;
+  const ctx = canvas.getContext("2d");
+  ctx.clearRect(0, 0, W, H);
+  return { ctx, W, H, dpr };
 }
 
 /**

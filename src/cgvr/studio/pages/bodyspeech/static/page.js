@@ -4,16 +4,20 @@ import {
   downloadLink,
   el,
   facts,
+  fitCanvas,
   formatSeconds,
   getJSON,
   mountLayout,
   postJSON,
-  runJob,
   showError,
+  startJob,
   uploadForm,
 } from "/static/kit/kit.js";
 import { createViewer } from "/static/kit/gl/viewer.js";
 import { loadGLB } from "/static/kit/gl/model.js";
+import { playFromMemory } from "/static/kit/media.js";
+import { recordingForm } from "/static/kit/recording.js";
+import { drawJawAndAccents, drawPlayhead } from "/static/kit/timeline.js";
 
 mountLayout("BodySpeech");
 const $ = (id) => document.getElementById(id);
@@ -144,9 +148,8 @@ $("bs-build").addEventListener("click", async () => {
   };
   $("bs-build").disabled = true;
   try {
-    const { job } = await postJSON(`${API}/graph`, body, { errorBox });
-    $("bs-graph-jobs").replaceChildren();
-    const done = await runJob(job, { container: $("bs-graph-jobs"), title: "Building the graph" });
+    const done = await startJob(`${API}/graph`, body,
+      { container: $("bs-graph-jobs"), title: "Building the graph", errorBox });
     if (done.status === "done") {
       state.graphJob = done.id;
       const r = done.result.report;
@@ -297,16 +300,14 @@ $("bs-import").append(uploadForm({
 }));
 
 // ------------------------------------------------------------------------------- synthesis
-$("bs-audio-upload").append(uploadForm({
+$("bs-audio-upload").append(recordingForm({
   action: `${API}/audio`,
   label: "Recording (WAV, FLAC or OGG)",
-  accept: ".wav,.flac,.ogg,audio/*",
   id: "bs-audio-file",
-  submitLabel: "Upload",
+  chosen: $("bs-chosen"),
   errorBox,
   onResult: (info) => {
     state.audioUpload = info.upload;
-    $("bs-chosen").textContent = `${info.name}: ${formatSeconds(info.duration)} at ${info.sample_rate} Hz`;
   },
 }));
 $("bs-use-sample").addEventListener("click", () => {
@@ -330,9 +331,8 @@ $("bs-generate").addEventListener("click", async () => {
     fallback: $("bs-fallback").checked,
   };
   try {
-    const { job } = await postJSON(`${API}/generate`, body, { errorBox });
-    $("bs-gen-jobs").replaceChildren();
-    const done = await runJob(job, { container: $("bs-gen-jobs"), title: "Generating" });
+    const done = await startJob(`${API}/generate`, body,
+      { container: $("bs-gen-jobs"), title: "Generating", errorBox });
     if (done.status === "done") {
       showSynthesis(done);
       await refreshGenerations(done.id);
@@ -387,7 +387,6 @@ $("bs-generations").addEventListener("change", async () => {
 let viewer = null;
 let ctl = null;
 let glbAsset = null;
-let audioUrl = null;
 function ensureViewer() {
   if (viewer) return viewer;
   viewer = createViewer($("bs-view"), { background: [0.93, 0.92, 0.9, 1] });
@@ -417,11 +416,8 @@ async function play(job) {
     // the upper body, where the gestures are (the feet stay on the floor)
     viewer.frameBounds([f[0] - 0.45, f[1] - 0.75, f[2] - 0.25], [f[0] + 0.45, f[1] + 0.2, f[2] + 0.25]);
     Object.assign(viewer.camera, { yaw: 0.3, pitch: 0.1 });
-    const blob = await (await fetch(wav.url)).blob();
-    if (audioUrl) URL.revokeObjectURL(audioUrl);
-    audioUrl = URL.createObjectURL(blob);
     const audio = $("bs-audio");
-    audio.src = audioUrl;
+    await playFromMemory(audio, wav.url);
     viewer.clock.attachMedia(audio);
     $("bs-view").dataset.ready = "1";
     $("bs-view").dataset.job = job.id;
@@ -457,12 +453,7 @@ function drawTimeline(time) {
   const r = state.current?.result;
   const canvas = $("bs-timeline");
   if (!r || !canvas.clientWidth) return;
-  const dpr = window.devicePixelRatio || 1;
-  const W = Math.round(canvas.clientWidth * dpr), H = Math.round(canvas.clientHeight * dpr);
-  if (canvas.width !== W) canvas.width = W;
-  if (canvas.height !== H) canvas.height = H;
-  const ctx = canvas.getContext("2d");
-  ctx.clearRect(0, 0, W, H);
+  const { ctx, W, H, dpr } = fitCanvas(canvas);
   const d = Math.max(r.duration, 1e-3);
   const x = (t) => (t / d) * W;
   const band = H * 0.4;
@@ -473,25 +464,9 @@ function drawTimeline(time) {
     ctx.fillStyle = "#4b2e83";
     ctx.fillRect(x(g.apex_time) - dpr, y, 2 * dpr, band / 2 - 2);
   });
-  ctx.strokeStyle = "#2f6fb0";
-  ctx.lineWidth = 1.5 * dpr;
-  ctx.beginPath();
-  r.jaw.times.forEach((t, i) => {
-    const y = H - 2 * dpr - r.jaw.values[i] * (H - band - 6 * dpr);
-    if (i) ctx.lineTo(x(t), y); else ctx.moveTo(x(t), y);
-  });
-  ctx.stroke();
-  ctx.fillStyle = "#c0392b";
-  r.accents.forEach((a) => {
-    const h = a.strength * (H - band - 6 * dpr);
-    ctx.fillRect(x(a.time) - dpr, H - h, 2 * dpr, h);
-  });
-  ctx.strokeStyle = "#111";
-  ctx.lineWidth = dpr;
-  ctx.beginPath();
-  ctx.moveTo(x(time), 0);
-  ctx.lineTo(x(time), H);
-  ctx.stroke();
+  drawJawAndAccents(ctx, { jaw: r.jaw, accents: r.accents, x, H,
+    height: H - band - 6 * dpr, lift: 2 * dpr, dpr });
+  drawPlayhead(ctx, x(time), H, dpr);
 }
 
 // For tests and scripts: the player's pose at its clock, read in one go.

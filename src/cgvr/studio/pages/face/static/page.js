@@ -1,74 +1,44 @@
 // "Face": upload or sample → animation job → 3D face clocked by the audio + timeline.
 import {
-  clearError,
-  downloadLink,
-  el,
-  facts,
-  formatSeconds,
-  mountLayout,
-  postJSON,
-  runJob,
-  showError,
-  uploadForm,
+  downloadLink, el, facts, fitCanvas, formatSeconds, mountLayout, showError,
 } from "/static/kit/kit.js";
 import { createViewer } from "/static/kit/gl/viewer.js";
 import { loadGLB } from "/static/kit/gl/model.js";
+import { playFromMemory } from "/static/kit/media.js";
+import { recordingJob } from "/static/kit/recording.js";
+import { drawJawAndAccents, drawPlayhead } from "/static/kit/timeline.js";
 
 mountLayout("Face");
 const $ = (id) => document.getElementById(id);
 const errorBox = $("face-error");
-let upload = null;
 let viewer = null;
 let asset = null;
 let view = null;
-let audioUrl = null;
 
-$("face-upload").append(uploadForm({
-  action: "/api/face/upload",
-  label: "Recording",
-  accept: ".wav,.flac,.ogg,audio/*",
-  id: "face-file",
-  submitLabel: "Upload",
+recordingJob({
+  form: { action: "/api/face/upload", id: "face-file", chosen: $("face-chosen") },
+  formBox: $("face-upload"),
+  runButton: $("face-animate"),
+  sampleButton: $("face-sample"),
+  action: "/api/face/animate",
+  jobs: $("face-jobs"),
+  title: "Animating the face",
   errorBox,
-  onResult: (info) => {
-    upload = info.upload;
-    $("face-chosen").textContent =
-      `${info.name}: ${formatSeconds(info.duration)} at ${info.sample_rate} Hz`;
-    $("face-animate").disabled = false;
-  },
-}));
-
-$("face-emphasis").addEventListener("input", () => {
-  $("face-emphasis-value").textContent = Number($("face-emphasis").value).toFixed(2);
-});
-
-async function animate(sample) {
-  clearError(errorBox);
-  const buttons = [$("face-animate"), $("face-sample")];
-  buttons.forEach((b) => { b.disabled = true; });
-  const body = {
+  body: (sample, upload) => ({
     sample,
-    upload: sample ? null : upload,
+    upload,
     transcript: $("face-transcript").value || null,
     face_emphasis: Number($("face-emphasis").value),
     method: $("face-method").value,
     idle: $("face-idle").checked,
     fallback: $("face-fallback").checked,
-  };
-  try {
-    const { job } = await postJSON("/api/face/animate", body, { errorBox });
-    $("face-jobs").replaceChildren();
-    const done = await runJob(job, { container: $("face-jobs"), title: "Animating the face" });
-    if (done.status === "done") await show(done);
-  } catch {
-    // the error box shows it
-  } finally {
-    $("face-sample").disabled = false;
-    $("face-animate").disabled = !upload;
-  }
-}
-$("face-animate").addEventListener("click", () => animate(false));
-$("face-sample").addEventListener("click", () => animate(true));
+  }),
+  onDone: (job) => show(job),
+});
+
+$("face-emphasis").addEventListener("input", () => {
+  $("face-emphasis-value").textContent = Number($("face-emphasis").value).toFixed(2);
+});
 
 async function show(job) {
   view = job.result;
@@ -102,10 +72,7 @@ async function show(job) {
     const f = view.focus;
     viewer.frameBounds(f.map((v) => v - 0.09), f.map((v) => v + 0.09));
     Object.assign(viewer.camera, { yaw: 0, pitch: 0.05 });
-    const blob = await (await fetch(wav.url)).blob();
-    if (audioUrl) URL.revokeObjectURL(audioUrl);
-    audioUrl = URL.createObjectURL(blob);
-    $("face-player").src = audioUrl;
+    await playFromMemory($("face-player"), wav.url);
     viewer.clock.attachMedia($("face-player"));
     $("face-view").dataset.ready = "1";
   } catch (err) {
@@ -116,14 +83,7 @@ async function show(job) {
 
 function drawTimeline(time) {
   if (!view) return;
-  const canvas = $("face-timeline");
-  const dpr = window.devicePixelRatio || 1;
-  const W = Math.max(1, Math.round(canvas.clientWidth * dpr));
-  const H = Math.max(1, Math.round(canvas.clientHeight * dpr));
-  if (canvas.width !== W) canvas.width = W;
-  if (canvas.height !== H) canvas.height = H;
-  const ctx = canvas.getContext("2d");
-  ctx.clearRect(0, 0, W, H);
+  const { ctx, W, H, dpr } = fitCanvas($("face-timeline"));
   const d = Math.max(view.duration, 1e-3);
   const x = (t) => (t / d) * W;
   const band = H * 0.35;
@@ -137,24 +97,8 @@ function drawTimeline(time) {
       ctx.fillText(c.value, x(c.start) + 2 * dpr, band / 2);
     }
   });
-  ctx.strokeStyle = "#2f6fb0";
-  ctx.lineWidth = 1.5 * dpr;
-  ctx.beginPath();
-  view.jaw.times.forEach((t, i) => {
-    const y = H - 4 * dpr - view.jaw.values[i] * (H - band - 10 * dpr);
-    if (i) ctx.lineTo(x(t), y); else ctx.moveTo(x(t), y);
-  });
-  ctx.stroke();
-  ctx.fillStyle = "#c0392b";
-  view.accents.forEach((a) => {
-    const h = a.strength * (H - band - 10 * dpr);
-    ctx.fillRect(x(a.time) - dpr, H - h, 2 * dpr, h);
-  });
-  ctx.strokeStyle = "#111";
-  ctx.lineWidth = dpr;
-  ctx.beginPath();
-  ctx.moveTo(x(time), 0);
-  ctx.lineTo(x(time), H);
-  ctx.stroke();
+  drawJawAndAccents(ctx, { jaw: view.jaw, accents: view.accents, x, H,
+    height: H - band - 10 * dpr, lift: 4 * dpr, dpr });
+  drawPlayhead(ctx, x(time), H, dpr);
 }
 window.addEventListener("resize", () => drawTimeline(viewer ? viewer.clock.time() : 0));

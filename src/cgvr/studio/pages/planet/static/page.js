@@ -7,9 +7,8 @@ import {
   facts,
   getJSON,
   mountLayout,
-  postJSON,
-  runJob,
   showError,
+  startJob,
 } from "/static/kit/kit.js";
 import { createViewer } from "/static/kit/gl/viewer.js";
 
@@ -157,9 +156,8 @@ $("planet-form").addEventListener("submit", async (event) => {
   const button = $("generate");
   button.disabled = true;
   try {
-    const { job: id } = await postJSON("/api/planet/build", body, { errorBox: box });
-    $("planet-jobs").replaceChildren();
-    const job = await runJob(id, { container: $("planet-jobs"), title: `Planet, level ${body.levels}` });
+    const job = await startJob("/api/planet/build", body,
+      { container: $("planet-jobs"), title: `Planet, level ${body.levels}`, errorBox: box });
     if (job.status !== "done") return;
     const out = outputsByName(job);
     stopAnimation();
@@ -255,9 +253,8 @@ $("sim-form").addEventListener("submit", async (event) => {
   const button = $("simulate");
   button.disabled = true;
   try {
-    const { job: id } = await postJSON("/api/planet/simulate", body, { errorBox: box });
-    $("sim-jobs").replaceChildren();
-    const job = await runJob(id, { container: $("sim-jobs"), title: "Predator–prey" });
+    const job = await startJob("/api/planet/simulate", body,
+      { container: $("sim-jobs"), title: "Predator–prey", errorBox: box });
     if (job.status !== "done") return;
     const out = outputsByName(job);
     const lat = await loadLattice(out["viewer.bin"].url);

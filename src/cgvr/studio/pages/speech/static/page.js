@@ -1,44 +1,17 @@
 // "Speech": upload or sample → analysis job → plot + accent table; sliders re-select accents.
 import {
-  clearError,
-  downloadLink,
-  el,
-  facts,
-  formatSeconds,
-  mountLayout,
-  postJSON,
-  runJob,
-  showError,
-  uploadForm,
+  downloadLink, el, facts, fitCanvas, formatSeconds, mountLayout, postJSON, showError,
 } from "/static/kit/kit.js";
+import { playFromMemory, showBlob } from "/static/kit/media.js";
+import { recordingJob } from "/static/kit/recording.js";
 
 mountLayout("Speech");
 const $ = (id) => document.getElementById(id);
 const errorBox = $("speech-error");
 
-let upload = null;
-let uploadUrl = null;
+let uploadFile = null; // the chosen recording, played from memory once analyzed
 let view = null;
-let sampleUrl = null;
 
-function chosen(info, file) {
-  upload = info.upload;
-  $("speech-chosen").textContent =
-    `${info.name}: ${formatSeconds(info.duration)} at ${info.sample_rate} Hz`;
-  $("speech-analyze").disabled = false;
-  if (uploadUrl) URL.revokeObjectURL(uploadUrl);
-  uploadUrl = URL.createObjectURL(file);
-}
-
-$("speech-upload").append(uploadForm({
-  action: "/api/speech/upload",
-  label: "Recording",
-  accept: ".wav,.flac,.ogg,audio/*",
-  id: "speech-file",
-  submitLabel: "Upload",
-  errorBox,
-  onResult: chosen,
-}));
 
 function thresholds() {
   return {
@@ -48,32 +21,25 @@ function thresholds() {
   };
 }
 
-async function analyze(sample) {
-  clearError(errorBox);
-  const buttons = [$("speech-analyze"), $("speech-sample")];
-  buttons.forEach((b) => { b.disabled = true; });
-  const body = {
+recordingJob({
+  form: { action: "/api/speech/upload", id: "speech-file", chosen: $("speech-chosen") },
+  formBox: $("speech-upload"),
+  runButton: $("speech-analyze"),
+  sampleButton: $("speech-sample"),
+  action: "/api/speech/analyze",
+  jobs: $("speech-jobs"),
+  title: "Analyzing speech",
+  errorBox,
+  body: (sample, upload) => ({
     ...thresholds(),
     sample,
-    upload: sample ? null : upload,
+    upload,
     transcript: $("speech-transcript").value || null,
     fallback: $("speech-fallback").checked,
-  };
-  try {
-    const { job } = await postJSON("/api/speech/analyze", body, { errorBox });
-    $("speech-jobs").replaceChildren();
-    const done = await runJob(job, { container: $("speech-jobs"), title: "Analyzing speech" });
-    if (done.status === "done") show(done, sample);
-  } catch {
-    // the error box shows it
-  } finally {
-    $("speech-sample").disabled = false;
-    $("speech-analyze").disabled = !upload;
-  }
-}
-
-$("speech-analyze").addEventListener("click", () => analyze(false));
-$("speech-sample").addEventListener("click", () => analyze(true));
+  }),
+  onDone: show,
+  onUpload: (info, file) => { uploadFile = file; },
+});
 
 function show(job, sample) {
   view = job.result;
@@ -88,14 +54,10 @@ function show(job, sample) {
   ]).childNodes);
   const sampleOut = job.outputs.find((o) => o.name === "sample.wav");
   if (sample && sampleOut) {
-    // fetched whole, then played from memory (the player never aborts a half-read request)
-    fetch(sampleOut.url).then((r) => r.blob()).then((blob) => {
-      if (sampleUrl) URL.revokeObjectURL(sampleUrl);
-      sampleUrl = URL.createObjectURL(blob);
-      $("speech-player").src = sampleUrl;
-    }).catch((err) => showError(`could not load the sample audio: ${err}`, errorBox));
-  } else if (uploadUrl) {
-    $("speech-player").src = uploadUrl;
+    playFromMemory($("speech-player"), sampleOut.url)
+      .catch((err) => showError(`could not load the sample audio: ${err}`, errorBox));
+  } else if (uploadFile) {
+    showBlob($("speech-player"), uploadFile);
   }
   $("speech-notes").replaceChildren(...(view.notes ?? []).map((n) => el("li", {}, n)));
   const links = job.outputs.map((o) => downloadLink(o));
@@ -105,12 +67,16 @@ function show(job, sample) {
   render();
 }
 
-function render() {
-  if (!view) return;
-  const t = thresholds();
+function showThresholds(t) {
   $("thr-value").textContent = t.strength_threshold.toFixed(2);
   $("gap-value").textContent = `${t.min_gap.toFixed(2)} s`;
   $("reward-value").textContent = t.pause_reward.toFixed(2);
+}
+
+function render() {
+  if (!view) return;
+  const t = thresholds();
+  showThresholds(t);
   const q = new URLSearchParams(Object.entries(t).map(([k, v]) => [k, String(v)]));
   const fig = $("speech-figure");
   if (fig) fig.href = `/api/speech/analysis/${view.analysis}/figure.png?${q}`;
@@ -144,10 +110,7 @@ async function reselect() {
 
 for (const id of ["thr", "gap", "reward"]) {
   $(id).addEventListener("input", () => {
-    const t = thresholds();
-    $("thr-value").textContent = t.strength_threshold.toFixed(2);
-    $("gap-value").textContent = `${t.min_gap.toFixed(2)} s`;
-    $("reward-value").textContent = t.pause_reward.toFixed(2);
+    showThresholds(thresholds());
     reselect();
   });
 }
@@ -156,17 +119,11 @@ for (const id of ["thr", "gap", "reward"]) {
 
 function draw() {
   const canvas = $("speech-plot");
-  const dpr = window.devicePixelRatio || 1;
-  const W = Math.max(1, Math.round(canvas.clientWidth * dpr));
-  const H = Math.max(1, Math.round(canvas.clientHeight * dpr));
-  if (canvas.width !== W) canvas.width = W;
-  if (canvas.height !== H) canvas.height = H;
-  const ctx = canvas.getContext("2d");
+  const { ctx, W, H, dpr } = fitCanvas(canvas);
   const css = getComputedStyle(canvas);
   const text = css.getPropertyValue("--text").trim() || "#222";
   const muted = css.getPropertyValue("--muted").trim() || "#888";
   const border = css.getPropertyValue("--border").trim() || "#ccc";
-  ctx.clearRect(0, 0, W, H);
   const left = 84 * dpr;
   const right = 12 * dpr;
   const width = W - left - right;
@@ -244,26 +201,22 @@ function draw() {
   // tiers
   const [t0, t1] = bands[3];
   const tm = (t0 + t1) / 2;
-  const accented = new Set(view.accents.map((a) => a.word_index));
-  view.words.forEach((w, i) => {
-    if (accented.has(i)) {
+  // one tier: a boundary before each interval and its label centred in it (`shade`: a tint)
+  const tier = (items, name, [y0, y1], color, shade = () => false) => items.forEach((it, i) => {
+    if (shade(i)) {
       ctx.fillStyle = "rgba(198, 40, 40, 0.15)";
-      ctx.fillRect(X(w.start), t0, X(w.end) - X(w.start), tm - t0);
+      ctx.fillRect(X(it.start), y0, X(it.end) - X(it.start), y1 - y0);
     }
     ctx.fillStyle = border;
-    ctx.fillRect(X(w.start), t0, 1, tm - t0);
-    ctx.fillStyle = text;
+    ctx.fillRect(X(it.start), y0, 1, y1 - y0);
+    ctx.fillStyle = color;
     ctx.textAlign = "center";
-    ctx.fillText(w.text, (X(w.start) + X(w.end)) / 2, (t0 + tm) / 2, X(w.end) - X(w.start));
+    ctx.fillText(it[name], (X(it.start) + X(it.end)) / 2, (y0 + y1) / 2, X(it.end) - X(it.start));
   });
+  const accented = new Set(view.accents.map((a) => a.word_index));
+  tier(view.words, "text", [t0, tm], text, (i) => accented.has(i));
   ctx.font = `${9 * dpr}px sans-serif`;
-  for (const p of view.phones) {
-    ctx.fillStyle = border;
-    ctx.fillRect(X(p.start), tm, 1, t1 - tm);
-    ctx.fillStyle = muted;
-    ctx.textAlign = "center";
-    ctx.fillText(p.phone, (X(p.start) + X(p.end)) / 2, (tm + t1) / 2, X(p.end) - X(p.start));
-  }
+  tier(view.phones, "phone", [tm, t1], muted);
   ctx.font = `${11 * dpr}px sans-serif`;
   label("words", [t0, tm]);
   label("phones", [tm, t1]);

@@ -6,7 +6,7 @@
 // With the manual clock the page's stream time is whatever setTime() says (no audio is
 // played); frame() runs exactly what each animation frame runs and returns what it showed.
 import {
-  clearError, downloadLink, el, facts, getJSON, mountLayout, postJSON, runJob, showError,
+  clearError, downloadLink, el, facts, fitCanvas, getJSON, mountLayout, showError, startJob,
 } from "/static/kit/kit.js";
 import { createViewer } from "/static/kit/gl/viewer.js";
 import { loadGLB } from "/static/kit/gl/model.js";
@@ -348,14 +348,7 @@ function ui(f, chunk) {
 }
 
 function drawTimeline() {
-  const canvas = $("th-timeline");
-  const dpr = window.devicePixelRatio || 1;
-  const W = Math.max(1, Math.round(canvas.clientWidth * dpr));
-  const H = Math.max(1, Math.round(canvas.clientHeight * dpr));
-  if (canvas.width !== W) canvas.width = W;
-  if (canvas.height !== H) canvas.height = H;
-  const ctx = canvas.getContext("2d");
-  ctx.clearRect(0, 0, W, H);
+  const { ctx, W, H, dpr } = fitCanvas($("th-timeline"));
   const now = performance.now();
   const x = (wall) => W - ((now - wall) / 4000) * W;
   ctx.fillStyle = "#e6e3de";
@@ -463,12 +456,9 @@ $("th-render").addEventListener("click", async () => {
   }
   $("th-render").disabled = true;
   try {
-    const { job } = await postJSON("/api/talkinghead/render", {
+    const done = await startJob("/api/talkinghead/render", {
       text, visemes: $("th-visemes").value, rate: Number($("th-rate").value),
-    }, { errorBox });
-    $("th-jobs").replaceChildren();
-    const done = await runJob(job, { container: $("th-jobs"), title: "Rendering the message",
-      errorBox });
+    }, { container: $("th-jobs"), title: "Rendering the message", errorBox, jobErrorBox: errorBox });
     if (done.status === "done") {
       $("th-downloads").replaceChildren(...done.outputs.map((o) => downloadLink(o)));
     }
