@@ -3,19 +3,29 @@
 Rows: one move pass over Position+Velocity (100 k entities), a 3-term query, creating 100 k
 entities, adding + removing a component on 10 k — a table-stored one (an archetype move per
 toggle, deferred and batched) and a sparse-set one (``storage="sparse"``: no move) — and the
-per-entity esper-style API. The anchor
-is esper run on the same data in the same process; ratio = esper time / our time (>1: we are
-faster). Vectorized rows keep the best of several runs; per-entity rows run ours and esper
-alternately and keep the median of each (a shared machine's noise hits both alike). Times are
-the process's CPU time (``time.process_time``: on a loaded machine the wall clock mostly
-measures waiting for a core; everything here runs on one thread); ``--wall`` uses the wall
-clock instead. Run: ``uv run python benchmarks/ecs.py [--n 100000] [--json] [--wall]``.
+per-entity esper-style API, twice: on ``cgvr.ecs.World``'s own methods (plain classes in
+archetype tables unless declared sparse) and on ``cgvr.ecs.esper``, the drop-in module
+(``esper surface`` rows: plain classes in sparse sets, esper's layout), each against the same
+calls on esper's module.
+
+The anchor is esper run on the same data in the same process; ratio = esper time / our time
+(>1: we are faster). Vectorized rows keep the best of several runs; per-entity rows run ours
+and esper alternately and keep the median of each (a shared machine's noise hits both
+alike); the creation rows start each run after an untimed full ``gc.collect()`` (see
+``median_pair``). Times are the process's CPU time (``time.process_time``: on a loaded
+machine the wall clock mostly measures waiting for a core; everything here runs on one
+thread); ``--wall`` uses the wall clock instead.
+
+Run: ``uv run python benchmarks/ecs.py [--n 100000] [--rounds 3] [--json] [--wall]``
+(``--rounds``: the whole table several times, each row's medians).
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
+import os
 import sys
 import time
 import uuid
@@ -26,6 +36,7 @@ import esper
 import numpy as np
 
 from cgvr.ecs import System, Vec, World, component
+from cgvr.ecs import esper as cesper
 from cgvr.ecs.kernels import integrate
 
 
@@ -121,14 +132,29 @@ def best(fn: Callable[[], object], repeat: int) -> float:
 
 
 def median_pair(
-    ours: Callable[[], object], anchor: Callable[[], object], repeat: int
+    ours: Callable[[], object],
+    anchor: Callable[[], object],
+    repeat: int,
+    *,
+    collect: bool = False,
 ) -> tuple[float, float]:
-    """Median times (ms) of two functions run alternately, ``repeat`` times each."""
+    """Median times (ms) of two functions run alternately, ``repeat`` times each.
+
+    ``collect``: a full ``gc.collect()`` (untimed) before each run, for the rows that create
+    hundreds of thousands of objects: otherwise whichever side happens to push CPython's
+    collector over its full-collection threshold pays for traversing the whole heap —
+    everything every earlier row left alive, the other side's objects included — an
+    artefact of the order of the runs, not of either library. Each run still pays the
+    collections its own allocations cause."""
     a, b = [], []
     for _ in range(repeat):
+        if collect:
+            gc.collect()
         t = CLOCK()
         ours()
         a.append(CLOCK() - t)
+        if collect:
+            gc.collect()
         t = CLOCK()
         anchor()
         b.append(CLOCK() - t)
@@ -173,6 +199,7 @@ def run(n: int = 100_000, repeat: int = 5, edits: int | None = None) -> list[dic
             holder["w"] = w
 
         def ours_loop() -> None:
+            holder.pop("loop", None)  # esper_create clears its database first: free ours too
             w = World()
             for i in range(n):
                 w.create_entity(EPosition(), EVelocity(*vl[i]))
@@ -180,14 +207,17 @@ def run(n: int = 100_000, repeat: int = 5, edits: int | None = None) -> list[dic
             holder["loop"] = w
 
         def ours_loop_columnar() -> None:
+            holder.pop("loop_c", None)
             w = World()
             for i in range(n):
                 w.create_entity(Position2(), Velocity2(*vl[i]))
             w.flush()
             holder["loop_c"] = w
 
-        t_ours_loop, t_esper_create = median_pair(ours_loop, esper_create, repeat)
-        t_ours_loop_c, t_esper_create_c = median_pair(ours_loop_columnar, esper_create, repeat)
+        t_ours_loop, t_esper_create = median_pair(ours_loop, esper_create, repeat, collect=True)
+        t_ours_loop_c, t_esper_create_c = median_pair(
+            ours_loop_columnar, esper_create, repeat, collect=True
+        )
         rows.append(
             row(
                 f"create {n} entities (bulk create_entities)",
@@ -236,14 +266,27 @@ def run(n: int = 100_000, repeat: int = 5, edits: int | None = None) -> list[dic
 
         # -- per-entity esper-style loop ------------------------------------------------------
         wl = holder["loop"]
+        # the loop rows iterate the same kind of objects on both sides: build both worlds
+        # interleaved, one entity each in turn, so their objects are laid out alike in
+        # memory (a world built after the other's garbage was freed would iterate slower or
+        # faster for that reason alone)
+        wp, ep = _interleaved_plain_worlds(World(), f"{name}-loop", vl)
 
         def ours_per_entity() -> None:
-            for _, (p, v) in wl.get_components(EPosition, EVelocity):
+            for _, (p, v) in wp.get_components(EPosition, EVelocity):
                 p.x += v.x * dt
                 p.y += v.y * dt
 
+        def esper_per_entity() -> None:
+            esper.switch_world(ep)
+            _esper_move(dt)
+            esper.switch_world(name)
+
         ours_per_entity()
-        t_ours, t_esper = median_pair(ours_per_entity, lambda: esper_move(dt), repeat + 2)
+        esper_per_entity()
+        t_ours, t_esper = median_pair(ours_per_entity, esper_per_entity, repeat + 2)
+        # (both stay alive to the end: freeing 300 k objects here would leave holes that the
+        # next rows' new objects fill, scattered, and their loops would pay for it)
         rows.append(
             row(
                 f"per-entity loop over get_components, {n} (plain components)",
@@ -438,12 +481,27 @@ def run(n: int = 100_000, repeat: int = 5, edits: int | None = None) -> list[dic
 
         assert ours_sparse_read() == esper_sparse_read() == edits
 
+        # the same, in the world created per entity: plain EPosition/EVelocity (esper's own
+        # component classes) in archetype object columns, Flag table-stored
+        plain_list = wl.get_entities()[:edits]
+
+        def ours_plain_read() -> int:
+            for e in plain_list:
+                wl.add_component(e, Flag())
+            k = len(wl.get_components(EPosition, Flag))
+            for e in plain_list:
+                wl.remove_component(e, Flag)
+            return k + len(wl.get_components(EPosition, Flag))
+
+        assert ours_plain_read() == edits
+
         t_ours_bulk, t_esper_edit = median_pair(ours_bulk_edit, esper_edit, repeat + 2)
         t_ours_edit, t_esper_edit_med = median_pair(ours_loop_edit, esper_edit, repeat + 2)
         t_ours_er, t_esper_er = median_pair(ours_edit_read, esper_edit_read, repeat + 2)
         t_ours_sb, t_esper_sb = median_pair(ours_sparse_bulk, esper_sparse_edit, repeat + 2)
         t_ours_se, t_esper_se = median_pair(ours_sparse_edit, esper_sparse_edit, repeat + 2)
         t_ours_sr, t_esper_sr = median_pair(ours_sparse_read, esper_sparse_read, repeat + 2)
+        t_ours_pr, t_esper_pr = median_pair(ours_plain_read, esper_edit_read, repeat + 2)
         rows.append(
             row(
                 f"add + remove a component on {edits} (bulk add_components; table storage)",
@@ -474,9 +532,18 @@ def run(n: int = 100_000, repeat: int = 5, edits: int | None = None) -> list[dic
         )
         rows.append(
             row(
-                f"add on {edits}, query, remove on {edits}, query (per-entity; table storage)",
+                f"add on {edits}, query, remove on {edits}, query (per-entity; table storage,"
+                " @component Vec[2] Position)",
                 t_ours_er,
                 t_esper_er,
+            )
+        )
+        rows.append(
+            row(
+                f"add on {edits}, query, remove on {edits}, query (per-entity; table storage,"
+                " plain Position)",
+                t_ours_pr,
+                t_esper_pr,
             )
         )
         rows.append(
@@ -486,16 +553,138 @@ def run(n: int = 100_000, repeat: int = 5, edits: int | None = None) -> list[dic
                 t_esper_sr,
             )
         )
+        rows.extend(_surface_rows(n, edits, repeat, vl))
     finally:
         esper.switch_world("default")
         esper.delete_world(name)
+        if f"{name}-loop" in esper.list_worlds():
+            esper.delete_world(f"{name}-loop")
     return rows
+
+
+def _surface_rows(n: int, edits: int, repeat: int, vl: list[list[float]]) -> list[dict]:
+    """The per-entity rows on ``cgvr.ecs.esper`` (the module esper users switch to by an
+    import) against the same calls on esper's module, each in a fresh world context."""
+    rows: list[dict] = []
+    name = f"bench-surface-{uuid.uuid4().hex}"
+    esper.switch_world(name)
+    cesper.switch_world(name)
+    try:
+
+        def ours_create() -> None:
+            cesper.clear_database()
+            for i in range(n):
+                cesper.create_entity(EPosition(), EVelocity(*vl[i]))
+            cesper.world().flush()  # place the staged rows: counted in our time
+
+        def esper_create() -> None:
+            esper.clear_database()
+            for i in range(n):
+                esper.create_entity(EPosition(), EVelocity(*vl[i]))
+
+        t_o, t_e = median_pair(ours_create, esper_create, repeat, collect=True)
+        rows.append(row(f"esper surface: create {n} entities (create_entity)", t_o, t_e))
+
+        cesper.clear_database()  # both loop worlds built interleaved (see run())
+        esper.clear_database()
+        _interleaved_plain_worlds(cesper, name, vl)
+
+        def ours_loop() -> None:
+            for _, (p, v) in cesper.get_components(EPosition, EVelocity):
+                p.x += v.x * 0.01
+                p.y += v.y * 0.01
+
+        def esper_loop() -> None:
+            for _, (p, v) in esper.get_components(EPosition, EVelocity):
+                p.x += v.x * 0.01
+                p.y += v.y * 0.01
+
+        ours_loop()
+        esper_loop()
+        t_o, t_e = median_pair(ours_loop, esper_loop, repeat + 2)
+        rows.append(row(f"esper surface: per-entity loop over get_components, {n}", t_o, t_e))
+
+        ours_ids = [e for e, _ in cesper.get_component(EPosition)][:edits]
+        esper_ids = list(range(1, edits + 1))
+
+        class Flag:
+            pass
+
+        def edit(api: object, ids: list[int]) -> Callable[[], None]:
+            add, rm = api.add_component, api.remove_component  # type: ignore[attr-defined]
+
+            def run() -> None:
+                for e in ids:
+                    add(e, Flag())
+                for e in ids:
+                    rm(e, Flag)
+
+            return run
+
+        def edit_read(api: object, ids: list[int]) -> Callable[[], int]:
+            def run() -> int:
+                for e in ids:
+                    api.add_component(e, Flag())  # type: ignore[attr-defined]
+                k = len(api.get_components(EPosition, Flag))  # type: ignore[attr-defined]
+                for e in ids:
+                    api.remove_component(e, Flag)  # type: ignore[attr-defined]
+                return k + len(api.get_components(EPosition, Flag))  # type: ignore[attr-defined]
+
+            return run
+
+        assert edit_read(cesper, ours_ids)() == edit_read(esper, esper_ids)() == edits
+        t_o, t_e = median_pair(edit(cesper, ours_ids), edit(esper, esper_ids), repeat + 2)
+        rows.append(row(f"esper surface: add + remove a component on {edits}", t_o, t_e))
+        t_o, t_e = median_pair(edit_read(cesper, ours_ids), edit_read(esper, esper_ids), repeat + 2)
+        rows.append(
+            row(f"esper surface: add on {edits}, query, remove on {edits}, query", t_o, t_e)
+        )
+    finally:
+        esper.switch_world("default")
+        esper.delete_world(name)
+        cesper.switch_world("default")
+        cesper.delete_world(name)
+    return rows
+
+
+def load() -> str:
+    """The 1-minute load average (the machine is shared: figures move with it)."""
+    try:
+        return f"{os.getloadavg()[0]:.2f}"
+    except OSError:
+        return "?"
+
+
+def _interleaved_plain_worlds(
+    ours: object, esper_name: str, vl: list[list[float]]
+) -> tuple[object, str]:
+    """``ours`` (a World, or the cgvr.ecs.esper module) and a new esper world context
+    ``esper_name`` (left current), given the same plain entities one at a time in turn."""
+    back = esper.current_world
+    esper.switch_world(esper_name)
+    for xy in vl:
+        ours.create_entity(EPosition(), EVelocity(*xy))  # type: ignore[attr-defined]
+        esper.create_entity(EPosition(), EVelocity(*xy))
+    esper.switch_world(back)
+    return ours, esper_name
 
 
 def _esper_move(dt: float) -> None:
     for _, (p, v) in esper.get_components(EPosition, EVelocity):
         p.x += v.x * dt
         p.y += v.y * dt
+
+
+def median_rows(rounds: list[list[dict]]) -> list[dict]:
+    """Per row, the median of each side over several rounds of the whole table."""
+    if len(rounds) == 1:
+        return rounds[0]
+    out = []
+    for same in zip(*rounds, strict=True):
+        ours = float(np.median([r["ours"] for r in same]))
+        anchor = float(np.median([r["anchor_value"] for r in same]))
+        out.append(row(same[0]["figure"], ours, anchor, same[0]["anchor"]))
+    return out
 
 
 def table(rows: list[dict]) -> str:
@@ -508,7 +697,8 @@ def table(rows: list[dict]) -> str:
         )
     out.append(
         "ratio = esper / ours (> 1: cgvr.ecs is faster); same process; vectorized rows: best of"
-        f" several runs, per-entity rows: medians of alternating runs; {CLOCK.__name__}"
+        f" several runs, per-entity rows: medians of alternating runs; {CLOCK.__name__}; "
+        f"1-min load {load()}"
     )
     return "\n".join(out)
 
@@ -521,10 +711,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=5, help="runs per figure (best is kept)")
     ap.add_argument("--json", action="store_true", help="print the rows as one JSON list")
     ap.add_argument("--wall", action="store_true", help="wall-clock times (default: CPU time)")
+    ap.add_argument(
+        "--rounds",
+        type=int,
+        default=1,
+        help="run the whole table this many times and print each row's medians (ours, esper; "
+        "the ratio of the medians): steadier on a shared machine",
+    )
     args = ap.parse_args(argv)
+    if args.rounds < 1:
+        ap.error("--rounds must be at least 1")
     global CLOCK
     CLOCK = time.perf_counter if args.wall else time.process_time
-    rows = run(args.n, args.repeat)
+    rounds = []
+    for i in range(args.rounds):
+        rounds.append(run(args.n, args.repeat))
+        if args.rounds > 1:
+            print(f"round {i + 1}/{args.rounds} done (load {load()})", file=sys.stderr)
+    rows = median_rows(rounds)
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
         sys.stdout.write("\n")

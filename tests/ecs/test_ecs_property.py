@@ -4,9 +4,11 @@ changes made from inside a running system (esper's processor vs our buffered sys
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import uuid
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import esper
@@ -16,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cgvr.ecs import StaleEntityError, Vec, World, component
+from cgvr.ecs import esper as cesper
 
 
 @component(name="PropA")
@@ -76,8 +79,8 @@ op_st = st.one_of(
 class Harness:
     """Runs each operation on our World, on esper and on the reference, then compares."""
 
-    def __init__(self) -> None:
-        self.world = World()
+    def __init__(self, world: World | None = None) -> None:
+        self.world = World() if world is None else world
         self.ours: list[int] = []
         self.theirs: list[int] = []
         self.ref: dict[int, set[type]] = {}  # k -> types, for entities not yet destroyed
@@ -324,29 +327,86 @@ def esper_world():
     esper.delete_world(name)
 
 
+# Our side: World() (plain classes in archetype object columns), World(plain_storage="sparse")
+# (plain classes in sparse sets), and cgvr.ecs.esper's module functions (their own inline
+# fast paths over the current world, sparse by default; a fresh world context per example)
+
+
+class _ModuleAPI:
+    """cgvr.ecs.esper's module functions where it has one, else the current world's method
+    (queries, systems)."""
+
+    def __getattr__(self, name: str) -> object:
+        if name in _MODULE_CALLS:
+            return getattr(cesper, name)
+        return getattr(cesper.world(), name)
+
+
+_MODULE_CALLS = {
+    "create_entity",
+    "delete_entity",
+    "add_component",
+    "remove_component",
+    "component_for_entity",
+    "has_component",
+    "try_component",
+    "get_component",
+    "get_components",
+    "entity_exists",
+    "components_for_entity",
+}
+MODES = ("table", "sparse", "esper-module")
+EXTRA = max(1, int(os.environ.get("CGVR_ECS_EXAMPLES", "120")) // 2)
+
+
+@contextlib.contextmanager
+def our_world(mode: str) -> Iterator[World]:
+    if mode == "table":
+        yield World()
+        return
+    if mode == "sparse":
+        yield World(plain_storage="sparse")
+        return
+    name = f"cgvr-ours-{uuid.uuid4().hex}"
+    cesper.switch_world(name)
+    try:
+        yield _ModuleAPI()  # type: ignore[misc]
+    finally:
+        cesper.switch_world("default")
+        cesper.delete_world(name)
+
+
+def _examples(mode: str) -> int:
+    return int(os.environ.get("CGVR_ECS_EXAMPLES", "120")) if mode == "table" else EXTRA
+
+
 @settings(
     max_examples=int(os.environ.get("CGVR_ECS_EXAMPLES", "120")),
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
-@given(ops=st.lists(op_st, min_size=1, max_size=40))
-def test_random_operations_match_esper_and_the_reference(esper_world, ops) -> None:
+@given(ops=st.lists(op_st, min_size=1, max_size=40), data=st.data())
+@pytest.mark.parametrize("mode", MODES)
+def test_random_operations_match_esper_and_the_reference(esper_world, mode, ops, data) -> None:
+    if data.draw(st.integers(0, 119)) >= _examples(mode):
+        return  # the sparse modes run a share of the examples (suite time)
     name = f"cgvr-prop-{uuid.uuid4().hex}"
     esper.switch_world(name)
     try:
-        h = Harness()
-        for op in ops:
-            kind = op[0]
-            if kind == "create":
-                h.create(op[1])
-            elif kind == "process":
-                h.process(op[1])
-            else:
-                k = h.pick(op[1])
-                if k is None:
-                    continue
-                getattr(h, kind)(k, op[2])
-            h.check()
+        with our_world(mode) as world:
+            h = Harness(world)
+            for op in ops:
+                kind = op[0]
+                if kind == "create":
+                    h.create(op[1])
+                elif kind == "process":
+                    h.process(op[1])
+                else:
+                    k = h.pick(op[1])
+                    if k is None:
+                        continue
+                    getattr(h, kind)(k, op[2])
+                h.check()
     finally:
         esper.switch_world("default")
         esper.delete_world(name)
@@ -404,7 +464,8 @@ def _vector(h: Harness, t: type) -> None:
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 @given(ops=st.lists(st.tuples(fast_op_st, st.booleans()), min_size=1, max_size=40))
-def test_deferred_changes_and_row_objects_match_esper(esper_world, ops) -> None:
+@pytest.mark.parametrize("mode", MODES)
+def test_deferred_changes_and_row_objects_match_esper(esper_world, mode, ops) -> None:
     """Runs of adds/removes with no read in between (all deferred, applied together at the
     next read), per-entity loops over row objects, vectorized writes and views held across
     all of it: the same entity sets and values as esper and the reference whenever checked."""
@@ -412,39 +473,40 @@ def test_deferred_changes_and_row_objects_match_esper(esper_world, ops) -> None:
     esper.switch_world(name)
     held: list[tuple[int, object, object]] = []  # (k, our component, esper's), held across ops
     try:
-        h = Harness()
-        for op, check in ops:
-            kind = op[0]
-            if kind == "create":
-                h.create(op[1])
-            elif kind == "loop":
-                _loop(h, op[1])
-            elif kind == "vector":
-                _vector(h, op[1])
-            else:
-                k = h.pick(op[1])
-                if k is None:
-                    continue
-                if kind == "hold":
-                    if k in h.ref and A in h.ref[k] and k not in h.marked:
-                        held.append(
-                            (
-                                k,
-                                h.world.component_for_entity(h.ours[k], A),
-                                esper.component_for_entity(h.theirs[k], A),
+        with our_world(mode) as world:
+            h = Harness(world)
+            for op, check in ops:
+                kind = op[0]
+                if kind == "create":
+                    h.create(op[1])
+                elif kind == "loop":
+                    _loop(h, op[1])
+                elif kind == "vector":
+                    _vector(h, op[1])
+                else:
+                    k = h.pick(op[1])
+                    if k is None:
+                        continue
+                    if kind == "hold":
+                        if k in h.ref and A in h.ref[k] and k not in h.marked:
+                            held.append(
+                                (
+                                    k,
+                                    h.world.component_for_entity(h.ours[k], A),
+                                    esper.component_for_entity(h.theirs[k], A),
+                                )
                             )
-                        )
-                    continue
-                getattr(h, kind)(k, op[2])
-                # esper's held object is detached once replaced or removed; ours follows the
-                # entity: compare only while neither happened
-                held = [x for x in held if x[0] != k]
-            if check:
-                h.check()
-                for k, ours, theirs in held:
-                    if k in h.ref and A in h.ref[k]:
-                        assert ours.x == theirs.x  # type: ignore[attr-defined]
-        h.check()
+                        continue
+                    getattr(h, kind)(k, op[2])
+                    # esper's held object is detached once replaced or removed; ours follows the
+                    # entity: compare only while neither happened
+                    held = [x for x in held if x[0] != k]
+                if check:
+                    h.check()
+                    for k, ours, theirs in held:
+                        if k in h.ref and A in h.ref[k]:
+                            assert ours.x == theirs.x  # type: ignore[attr-defined]
+            h.check()
     finally:
         esper.switch_world("default")
         esper.delete_world(name)

@@ -1,6 +1,7 @@
 """Row objects reused across a vectorized pass (Table.spare): the per-entity loop after the
 pass sees the pass's writes, objects someone holds become live views, and a change of the
-table's rows (create, delete, add, remove) gives fresh objects with the right values."""
+table's rows (create, delete, add, remove) gives objects with the right values — the same
+objects and row views again while the column buffers are the same, new ones for new rows."""
 
 from __future__ import annotations
 
@@ -78,3 +79,29 @@ def test_a_change_of_rows_gives_fresh_objects() -> None:
     assert sorted(v for e, v in got.items() if e not in want) == [(50.0, 4.0)]
     col = np.concatenate([b.read(Body).xy[:, 0] for b in w.query(Body).batches()])
     assert sorted(col.tolist()) == sorted(v[0] for v in got.values())
+
+
+def test_objects_and_row_views_are_reused_after_rows_move_in_the_same_buffers() -> None:
+    w = World()
+    ents = [w.create_entity(Body((i, 0), float(i))) for i in range(10)]  # capacity 16
+    first = {e: id(b) for e, b in w.get_component(Body)}
+    w.delete_entity(ents[2], immediate=True)  # the last row moves into row 2
+    w.delete_entity(ents[5], immediate=True)
+    new = [w.create_entity(Body((100 + i, 0), -1.0)) for i in range(4)]  # still 16 rows
+    rows = w.get_component(Body)
+    assert len({id(b) for _, b in rows} & set(first.values())) >= 7  # reused, not remade
+    for e, b in rows:  # each object answers for its own entity's row
+        b.xy[1] = float(e)  # in place: the row view
+        b.mass += 0.5
+    del rows, b
+    live = [e for e in ents if e not in (ents[2], ents[5])] + new
+    for e in live:
+        c = w.component_for_entity(e, Body)
+        assert c.xy[1] == float(e)
+        i = ents.index(e) if e in ents else None
+        assert c.mass == (float(i) + 0.5 if i is not None else -0.5)
+        assert c.xy[0] == (float(i) if i is not None else 100.0 + new.index(e))
+    w.create_entities(20, Body())  # the buffers grow: fresh objects and views
+    assert sorted(c.xy[1] for _, c in w.get_component(Body))[-len(live) :] == sorted(
+        float(e) for e in live
+    )

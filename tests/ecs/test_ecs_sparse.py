@@ -319,3 +319,67 @@ def test_prefabs_spawn_sparse_components() -> None:
     assert w.stats()["sparse"] == [{"component": "SHeat", "entities": 1}]
     with pytest.raises(PrefabError, match="hott"):
         lib.loads("[bad]\nSHeat = { hott = 1.0 }\n", source="bad.toml")
+
+
+def test_a_removal_leaves_no_live_ticks_behind() -> None:
+    """The per-entity removal drops the object only (one dict operation, as esper); the
+    ticks left behind never count: not for an optional term, not after a re-add, not once
+    the entity is gone."""
+    w = World()
+    e = w.create_entity(Pos(), Marked("a"))
+    f = w.create_entity(Pos())
+    t0 = w.change_tick
+    w.advance_tick()
+    w.remove_component(e, Marked)
+    for b in w.query(Pos, optional=(Marked,)).batches():
+        assert not b.present(Marked).any()
+        assert not b.added_mask(Marked, 0).any() and not b.changed_mask(Marked, 0).any()
+    assert w.query(Marked, added=(Marked,), since=0).count() == 0
+    w.advance_tick()
+    w.add_component(e, Marked("b"))  # a new component: the new tick, not the old one
+    assert w.query(Marked, added=(Marked,), since=t0).count() == 1
+    assert w.query(Marked, added=(Marked,), since=w.change_tick).count() == 0
+    store = w._sparse[Marked]
+    w.remove_component(e, Marked)
+    w.delete_entity(e, immediate=True)
+    assert e not in store.ticks  # deleting the entity drops what its removal left
+    w.add_component(f, Marked("c"))
+    assert [x for x, _ in w.get_component(Marked)] == [f]
+
+
+def test_plain_storage_sets_the_default_for_undeclared_plain_classes() -> None:
+    @dataclass
+    class Declared:
+        __ecs_storage__ = "table"
+
+    w = World(plain_storage="sparse")
+    e = w.create_entity(Plain(1), Declared(), Pos((1, 2)))
+    assert w.storage(Plain) == "sparse"  # undeclared plain class: the world's default
+    assert w.storage(Declared) == "table"  # the class's own declaration wins
+    assert w.storage(Pos) == "table"  # @component types keep their archetype columns
+    assert w.storage(Frozen) == "sparse"
+    assert World().storage(Plain) == "table"
+    w.set_storage(Heat, "table")  # per-world declarations still apply before first use
+    assert w.storage(Heat) == "table"
+    w.clear_database()
+    assert w.plain_storage == "sparse"
+    assert not w.entity_exists(e)
+    with pytest.raises(EcsError, match="plain_storage"):
+        World(plain_storage="columns")  # type: ignore[arg-type]
+
+
+def test_sparse_only_creation_is_staged_and_placed_in_creation_order() -> None:
+    w = World(plain_storage="sparse")
+    ids = [w.create_entity(Plain(i), Marked(str(i))) for i in range(5)]
+    empty = w.create_entity()
+    more = [w.create_entity(Plain(10 + i)) for i in range(3)]
+    assert w.has_component(ids[0], Plain)  # a read of a sparse set needs no placement ...
+    assert w._dirty
+    assert w.get_entities() == [*ids, empty, *more]  # ... a structural read places them
+    assert [c.n for _, c in w.get_component(Plain)] == [0, 1, 2, 3, 4, 10, 11, 12]
+    assert [c.why for _, (_, c) in w.get_components(Plain, Marked)] == list("01234")
+    w.delete_entity(ids[1], immediate=True)
+    again = w.create_entity(Plain(99), Marked("x"))  # the freed slot, a newer generation
+    assert again != ids[1] and w.component_for_entity(again, Plain).n == 99
+    with pytest.raises(StaleEntityError):
+        w.component_for_entity(ids[1], Plain)

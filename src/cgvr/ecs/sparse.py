@@ -16,7 +16,9 @@ Two layouts, one interface:
 * :class:`ObjectStore` (tags and other object components): a Python dict entity → object *is*
   a sparse set (CPython's dict keeps a dense, insertion-ordered entry array and a sparse hash
   index into it), with one more dict for the (added, changed) ticks; adding or removing is a
-  few dict operations, the cost esper pays for any component.
+  few dict operations, the cost esper pays for any component. A removal leaves the entity's
+  ticks behind (one dict operation less on the per-entity path): a tick entry counts only
+  while the entity is in ``vals``, the next add overwrites it, deleting the entity drops it.
 
 Deleting an entity removes it from every sparse set first, so a reused slot never finds a
 stale entry.
@@ -45,11 +47,17 @@ _MASK = (1 << 32) - 1
 def storage_of(cls: type) -> Storage:
     """The storage a class declares (``@component(storage=...)`` or a class attribute
     ``__ecs_storage__ = "sparse"`` in its own body; subclasses do not inherit it)."""
+    return declared_storage(cls) or "table"
+
+
+def declared_storage(cls: type) -> Storage | None:
+    """What :func:`storage_of` reads, None where the class declares nothing (a world's
+    ``plain_storage`` then decides for a plain class)."""
     try:
-        s = cls.__dict__.get("__ecs_storage__", "table")
+        s = cls.__dict__.get("__ecs_storage__")
     except AttributeError:
-        return "table"
-    if s not in STORAGES:
+        return None
+    if s is not None and s not in STORAGES:
         raise ComponentTypeError(
             f"{cls.__name__}.__ecs_storage__ is {s!r}; it must be 'table' or 'sparse'"
         )
@@ -58,18 +66,31 @@ def storage_of(cls: type) -> Storage:
 
 class ObjectStore:
     """A sparse set of object components: ``vals`` entity → object, ``ticks`` entity →
-    (added tick, changed tick). ``version`` counts every put and take (caches key on it)."""
+    (added tick, changed tick), valid for the entities in ``vals`` (a removed one's entry is
+    left behind, see the module docstring). ``version`` counts every put and take (caches key
+    on it)."""
 
-    __slots__ = ("_mask", "_mver", "t", "ticks", "vals", "version")
+    __slots__ = ("_mask", "_mver", "_version", "stale", "t", "ticks", "vals")
     columnar = False
 
     def __init__(self, t: type) -> None:
         self.t = t
         self.vals: dict[int, Any] = {}
         self.ticks: dict[int, tuple[int, int]] = {}
-        self.version = 0
+        self._version = 0
+        # set by a change (one attribute store on the per-entity paths), folded into
+        # ``version`` when a cache asks
+        self.stale = False
         self._mver = -1
         self._mask = np.zeros(0, bool)
+
+    @property
+    def version(self) -> int:
+        """Counts the changes (every put and take) seen by the caches that key on it."""
+        if self.stale:
+            self._version += 1
+            self.stale = False
+        return self._version
 
     def __len__(self) -> int:
         return len(self.vals)
@@ -85,17 +106,21 @@ class ObjectStore:
     def put(self, entity: int, value: Any, tick: int) -> int:
         """Add (1) or replace (0) an entity's component."""
         vals = self.vals
-        old = self.ticks.get(entity)
+        old = self.ticks.get(entity) if entity in vals else None
         self.ticks[entity] = (tick, tick) if old is None else (old[0], tick)
         vals[entity] = value
-        self.version += 1  # a replaced object too: cached lists hold the old one
+        self.stale = True  # a replaced object too: cached lists hold the old one
         return int(old is None)
 
     def take(self, entity: int) -> Any:
         """Remove an entity's component (it must have one); returns it."""
-        del self.ticks[entity]
-        self.version += 1
+        self.ticks.pop(entity, None)
+        self.stale = True
         return self.vals.pop(entity)
+
+    def forget(self, entity: int) -> None:
+        """Drop what a removal left behind of a deleted entity (its ticks)."""
+        self.ticks.pop(entity, None)
 
     def entities(self) -> np.ndarray:
         return np.fromiter(self.vals, np.int64, len(self.vals))
@@ -121,9 +146,11 @@ class ObjectStore:
     def ticks_of(self, ents: np.ndarray, kind: str) -> np.ndarray:
         """The added or changed ticks of many entities (0 where absent)."""
         i = 0 if kind == "added" else 1
-        get = self.ticks.get
+        get, vals = self.ticks.get, self.vals
         none = (0, 0)
-        return np.fromiter((get(e, none)[i] for e in ents.tolist()), np.uint64, len(ents))
+        return np.fromiter(
+            ((get(e, none) if e in vals else none)[i] for e in ents.tolist()), np.uint64, len(ents)
+        )
 
     def put_many(self, ents: np.ndarray, value: Any, tick: int) -> None:
         """Give each of ``ents`` (distinct) the object ``value`` (dict updates at C speed)."""
@@ -134,15 +161,16 @@ class ObjectStore:
         new = itertools.filterfalse(vals.__contains__, el)
         ticks.update(zip(new, itertools.repeat((tick, tick))))
         vals.update(zip(el, itertools.repeat(value)))
-        self.version += 1
+        self.stale = True
 
     def take_many(self, ents: np.ndarray) -> np.ndarray:
         """Remove the component from those of ``ents`` that have it; returns them."""
         vals = self.vals
         gone = list(filter(vals.__contains__, ents.tolist()))
-        for d in (vals, self.ticks):
-            collections.deque(map(d.__delitem__, gone), maxlen=0)
-        self.version += 1
+        collections.deque(map(vals.__delitem__, gone), maxlen=0)
+        ticks = self.ticks
+        collections.deque(map(ticks.pop, gone, itertools.repeat(None)), maxlen=0)
+        self.stale = True
         return np.array(gone, np.int64)
 
 
@@ -214,6 +242,9 @@ class ColumnStore:
         pos[idx] = r
         self.version += 1
         return 2 if grew else 1
+
+    def forget(self, entity: int) -> None:
+        """Nothing is left behind by a removal here."""
 
     def take(self, entity: int) -> None:
         """Remove ``entity``'s component (it must have one): swap-remove its row."""
@@ -304,4 +335,12 @@ class ColumnStore:
 
 SparseStore = ObjectStore | ColumnStore
 
-__all__ = ["STORAGES", "ColumnStore", "ObjectStore", "SparseStore", "Storage", "storage_of"]
+__all__ = [
+    "STORAGES",
+    "ColumnStore",
+    "ObjectStore",
+    "SparseStore",
+    "Storage",
+    "declared_storage",
+    "storage_of",
+]

@@ -51,7 +51,14 @@ from cgvr.ecs.errors import (
     MissingComponentError,
     StaleEntityError,
 )
-from cgvr.ecs.sparse import STORAGES, ColumnStore, ObjectStore, SparseStore, Storage, storage_of
+from cgvr.ecs.sparse import (
+    STORAGES,
+    ColumnStore,
+    ObjectStore,
+    SparseStore,
+    Storage,
+    declared_storage,
+)
 
 INDEX_BITS = 32
 INDEX_MASK = (1 << INDEX_BITS) - 1
@@ -79,6 +86,30 @@ def _typecode(spec: FieldSpec) -> str:
 
 
 _each = collections.deque(maxlen=0).extend  # run an iterator of calls at C speed
+
+
+def _record_or_self(maker: Callable[[Any], Any] | None, comp: Any) -> Any:
+    """A staged creation's stored value: the checked record of a columnar component (None
+    when the fast check fails), a plain component itself."""
+    return comp if maker is None else maker(comp)
+
+
+def _table_ids(tids: np.ndarray) -> list[int]:
+    """The distinct table ids (small non-negative ints) among ``tids``, ascending: a count
+    per id (``np.unique`` sorts or hashes, ~100x slower on 10 k ids)."""
+    if not len(tids):
+        return []
+    return np.flatnonzero(np.bincount(tids)).tolist()
+
+
+def _as_slice(rows: np.ndarray) -> slice | None:
+    """``rows`` as a slice when they are one ascending run of consecutive rows, else None."""
+    k = len(rows)
+    if not k or int(rows[-1]) - int(rows[0]) != k - 1:
+        return None
+    if k > 1 and not (np.diff(rows) == 1).all():
+        return None
+    return slice(int(rows[0]), int(rows[0]) + k)
 
 
 def _i64(a: array) -> np.ndarray:
@@ -134,7 +165,11 @@ class Table:
         # Vec row views: (layout then, objects, {field: row views}); reused while the layout
         # is unchanged (World._row_objects), so a vectorized pass between two per-entity
         # loops costs a refresh of the scalar fields, not new objects and views
-        self.spare: dict[type, tuple[int, list[Any], dict[str, list[np.ndarray]]]] = {}
+        # (also the allocation then: while the column buffers are the same, a row view still
+        # views its row, so after rows moved the objects and views are reused as well, their
+        # entities and scalar fields refreshed, new ones made only for added rows)
+        self.spare: dict[type, tuple[int, list[Any], dict[str, list[np.ndarray]], int]] = {}
+        self.alloc = 0  # bumped whenever the column buffers are reallocated
         self.cap = 0
         self.ents_a = array("q")  # the ids, per-entity access; ``entities`` views it
         self.entities = np.zeros(0, np.int64)
@@ -191,6 +226,7 @@ class Table:
         if need <= self.cap:
             return False
         self.layout += 1
+        self.alloc += 1
         cap = max(8, self.cap * 2, need)
         n = self.n
         ents = _zeros("q", cap)
@@ -675,9 +711,16 @@ class Entity:
 class World:
     """Entities, their components in archetype tables, and the system manager."""
 
-    def __init__(self, *, strict: bool = False) -> None:
-        """``strict``: only ``@component`` types may be added (every component columnar)."""
+    def __init__(self, *, strict: bool = False, plain_storage: Storage = "table") -> None:
+        """``strict``: only ``@component`` types may be added (every component columnar).
+        ``plain_storage``: how plain (non-``@component``) classes that declare no storage of
+        their own are stored — ``"table"`` (archetype object columns, the default) or
+        ``"sparse"`` (one sparse set per type, esper's layout: what ``cgvr.ecs.esper``'s worlds
+        use)."""
+        if plain_storage not in STORAGES:
+            raise EcsError(f"plain_storage must be 'table' or 'sparse', not {plain_storage!r}")
         self.strict = strict
+        self.plain_storage: Storage = plain_storage
         # per slot, flat int arrays (no GC traversal; NumPy views them for bulk updates)
         # per slot: its generation while an entity lives in it; a free slot holds -1 - the
         # generation its next entity gets (one comparison validates an id)
@@ -716,6 +759,7 @@ class World:
         # call order), the (entity, components) created but not yet placed. The *_live names
         # are what the fast paths read: these dicts, or an empty one while a system runs.
         self._dirty = False
+        self._freshes = False  # a _Fresh value is pending somewhere
         self._pd: dict[type, dict[int, Any]] = {}
         self._pd_add: dict[type, Any] = {}  # ... and the unobserved sparse object stores
         self._stages: dict[tuple[type, ...], tuple[array, list[Any]]] = {}
@@ -729,6 +773,11 @@ class World:
             self._stages,
         )
         self._cstages_live = self._cstages
+        # ... and per signature of unobserved sparse object types only: their stores (the
+        # entity is staged into the empty archetype, its components written to the stores)
+        self._sstages: dict[tuple[type, ...], tuple[ObjectStore, ...]] = {}
+        self._sstages_live = self._sstages
+        self._sst_ids = array("q")  # is _stages[()]'s id array once a sparse signature is known
         self._colset: set[type] = set()  # columnar types _prep validated
         self._plain: set[type] = set()  # object component types _prep accepted as they are
         self._fast: set[type] = set()  # ... and not observed: add_component's fast path
@@ -738,6 +787,10 @@ class World:
         # each store's ``version`` counts its changes (the per-entity query caches key on it);
         # _table_only: types seen to be table-stored; _storage: per-world declarations
         self._sparse: dict[type, SparseStore] = {}
+        # ... the unobserved sparse object stores alone (one lookup answers "a fast sparse
+        # type" on the per-entity paths); _sp_live: it, or an empty dict while a system runs
+        self._sp_objs: dict[type, ObjectStore] = {}
+        self._sp_live = self._sp_objs
         self._table_only: set[type] = set()
         self._storage: dict[type, Storage] = getattr(self, "_storage", {})
         self.system_times: dict[str, float] = {}
@@ -823,6 +876,8 @@ class World:
         """Enter (+1) or leave (-1) a running system; the deferred fast paths are off inside."""
         self._running += delta
         self._cstages_live = _NONE if self._running else self._cstages
+        self._sstages_live = _NONE if self._running else self._sstages
+        self._sp_live = _NONE if self._running else self._sp_objs
         if self._running:
             self._pd_live, self._pd_add_live, self._stages_live = _NONE, _NONE, _NONE
         else:
@@ -918,7 +973,9 @@ class World:
             return s
         if not isinstance(t, type):
             return None
-        storage = self._storage.get(t) or storage_of(t)
+        storage = self._storage.get(t) or declared_storage(t)
+        if storage is None:
+            storage = "table" if is_columnar(t) else self.plain_storage
         if storage != "sparse":
             self._table_only.add(t)
             return None
@@ -927,6 +984,7 @@ class World:
         )
         if t not in self._watched and isinstance(s, ObjectStore):
             self._pd_add[t] = self._pd_rm[t] = s  # add/remove_component's fast paths
+            self._sp_objs[t] = s
         return s
 
     def _sparse_plan(
@@ -1182,11 +1240,25 @@ class World:
     def create_entity(self, *components: Any) -> int:
         """A new entity with optional components; returns its id.
 
-        The fast path (esper's cost): once a signature (the component types of a call, in
+        The fast paths (esper's cost): once a signature (the component types of a call, in
         order) has been seen with only plain, unobserved object components, a new entity of it
-        is staged (id allocated, row appended at the next read in one batch per archetype).
+        is staged (id allocated, row appended at the next read in one batch per archetype);
+        with only unobserved sparse object components, they go into their sparse sets at once
+        and the entity's (empty-archetype) row is staged; with ``@component`` values too, the
+        values are staged as checked records.
         """
-        st = self._stages_live.get(tuple(map(type, components)))
+        k = len(components)  # the signature, without tuple(map(...))'s ~150 ns
+        if k == 2:
+            c0, c1 = components
+            sig: tuple[type, ...] = (type(c0), type(c1))
+        elif k == 1:
+            sig = (type(components[0]),)
+        elif k == 3:
+            c0, c1, c2 = components
+            sig = (type(c0), type(c1), type(c2))
+        else:
+            sig = tuple(map(type, components))
+        st = None if self._sstages_live else self._stages_live.get(sig)
         if st is not None:
             free = self._free
             if free:
@@ -1202,11 +1274,57 @@ class World:
             st[1].extend(components)  # one flat list: no object kept per entity (GC)
             self._dirty = True
             return entity
-        cst = self._cstages_live.get(tuple(map(type, components)))
+        sst = self._sstages_live.get(sig)
+        if sst is not None:  # sparse object components only: into their sets now, row staged
+            free = self._free
+            if free:
+                idx = free.pop()
+                g = self._gen[idx] = -1 - self._gen[idx]
+                entity = (g << INDEX_BITS) | idx
+            else:
+                gen = self._gen
+                entity = len(gen)
+                gen.append(0)
+            self._live.add(entity)
+            self._sst_ids.append(entity)
+            tick2 = self._tick2
+            if k == 2:
+                s0, s1 = sst
+                s0.vals[entity] = c0
+                s0.ticks[entity] = tick2
+                s0.stale = True
+                s1.vals[entity] = c1
+                s1.ticks[entity] = tick2
+                s1.stale = True
+            else:
+                for s, c in zip(sst, components, strict=True):
+                    s.vals[entity] = c
+                    s.ticks[entity] = tick2
+                    s.stale = True
+            self._dirty = True
+            return entity
+        if self._sstages_live:
+            st = self._stages_live.get(sig)
+            if st is not None:
+                return self._create_staged(st, components)
+        cst = self._cstages_live.get(sig)
         if cst is not None:  # with @component values: staged as checked records
-            recs = [c if mk is None else mk(c) for mk, c in zip(cst[2], components, strict=True)]
+            if k == 2:
+                m0, m1 = cst[2]
+                recs = [c0 if m0 is None else m0(c0), c1 if m1 is None else m1(c1)]
+            else:
+                recs = list(map(_record_or_self, cst[2], components))
             if None not in recs:
-                entity = self._new_id()
+                free = self._free
+                if free:
+                    idx = free.pop()
+                    g = self._gen[idx] = -1 - self._gen[idx]
+                    entity = (g << INDEX_BITS) | idx
+                else:
+                    gen = self._gen
+                    entity = len(gen)
+                    gen.append(0)
+                self._live.add(entity)
                 cst[0].append(entity)
                 cst[1].extend(recs)
                 self._dirty = True
@@ -1220,7 +1338,15 @@ class World:
         if self._dirty:
             self._sync()  # staged creations first: rows keep the order of creation
         self._materialize(entity, items)
-        self._learn_signature(tuple(map(type, components)))
+        self._learn_signature(sig)
+        return entity
+
+    def _create_staged(self, st: tuple[array, list[Any]], components: tuple[Any, ...]) -> int:
+        """create_entity's staged path (a known signature of plain table components)."""
+        entity = self._new_id()
+        st[0].append(entity)
+        st[1].extend(components)
+        self._dirty = True
         return entity
 
     def _learn_signature(self, sig: tuple[type, ...]) -> None:
@@ -1228,7 +1354,12 @@ class World:
         if sig in self._stages or sig in self._cstages or len(set(sig)) != len(sig):
             return
         if self._sparse and any(t in self._sparse for t in sig):
-            return  # sparse components take the immediate path
+            stores = tuple(self._pd_add.get(t) for t in sig)
+            if sig and all(type(s) is ObjectStore for s in stores):  # unobserved object sets
+                self._sstages[sig] = stores  # type: ignore[assignment]
+                self._sst_ids = self._stages.setdefault((), (array("q"), []))[0]
+                self._stage_table[()] = self._by_types[frozenset()]
+            return  # other sparse components take the immediate path
         if all(t in self._fast for t in sig):
             self._stages[sig] = (array("q"), [])
         else:
@@ -1250,9 +1381,15 @@ class World:
         self._pad_locations()
         for stages in (self._stages, self._cstages):
             for sig, st in stages.items():
-                if len(st[0]):
-                    stages[sig] = (array("q"), [], *st[2:])  # type: ignore[assignment]
-                    self._place_stage(self._stage_table[sig], sig, st[0], st[1])
+                if not len(st[0]):
+                    continue
+                if not sig:  # the empty signature's array stays (create_entity holds it)
+                    ids = array("q", st[0])
+                    del st[0][:]
+                    self._place_stage(self._stage_table[sig], sig, ids, [])
+                    continue
+                stages[sig] = (array("q"), [], *st[2:])  # type: ignore[assignment]
+                self._place_stage(self._stage_table[sig], sig, st[0], st[1])
 
     def _place_stage(self, table: Table, sig: tuple[type, ...], ents: array, comps: list) -> None:
         """One signature's staged rows: ``comps`` holds per entity its values in ``sig`` order
@@ -1419,6 +1556,8 @@ class World:
                 s.take(entity)
                 if s.columnar:
                     self._epoch += 1
+            else:
+                s.forget(entity)
         for key in [k for k in self._extra if k[0] == entity] if self._extra else []:
             del self._extra[key]
         self._live.discard(entity)
@@ -1473,18 +1612,20 @@ class World:
         if d is not None and type(entity) is int and entity in self._live and type_alias is None:
             if type(d) is ObjectStore:  # sparse: a few dict writes in its set, no move
                 vals = d.vals
-                if entity in vals:  # replaced: a new changed tick, the same added one
-                    d.ticks[entity] = (d.ticks[entity][0], self._change_tick)
-                else:
+                if entity not in vals:
                     d.ticks[entity] = self._tick2
+                else:  # replaced: a new changed tick, the same added one
+                    d.ticks[entity] = (d.ticks[entity][0], self._change_tick)
                 vals[entity] = component
-                d.version += 1
+                d.stale = True
                 return
             prev = d.setdefault(entity, component)
             if prev is not component:
-                d[entity] = (
-                    _Fresh(component) if prev is _GONE or type(prev) is _Fresh else component
-                )
+                if prev is _GONE or type(prev) is _Fresh:
+                    d[entity] = _Fresh(component)
+                    self._freshes = True
+                else:
+                    d[entity] = component
             self._dirty = True
             return
         self._index(entity)
@@ -1499,7 +1640,11 @@ class World:
             e = int(entity)
             d = self._pending(t)
             prev = d.get(e)
-            d[e] = _Fresh(value) if prev is _GONE or type(prev) is _Fresh else value
+            if prev is _GONE or type(prev) is _Fresh:
+                d[e] = _Fresh(value)
+                self._freshes = True
+            else:
+                d[e] = value
             self._dirty = True
             self._epoch += 1  # live views re-locate (and so apply the pending changes)
 
@@ -1551,15 +1696,32 @@ class World:
         Deferred like :meth:`add_component` when no system runs and nothing observes the type.
         """
         d = self._pd_live.get(component_type)
-        if type(d) is ObjectStore:  # sparse: a few dict deletions, no move
+        if type(d) is dict and type(entity) is int:
+            prev = d.get(entity)
+            if prev is None:  # nothing pending: a plain component in the entity's row
+                if entity in self._live:
+                    idx = entity & INDEX_MASK
+                    try:
+                        tid = self._loc_t[idx]
+                    except IndexError:  # created, still staged
+                        tid = -1
+                    if tid >= 0:
+                        objs = self._tables[tid].objs.get(component_type)
+                        if objs is not None:
+                            d[entity] = _GONE
+                            self._dirty = True
+                            return objs[self._loc_r[idx]]
+            elif prev is not _GONE and component_type in self._plain:
+                d[entity] = _GONE  # cancels a pending add (or replacement) of a plain type
+                return prev.value if type(prev) is _Fresh else prev
+        elif type(d) is ObjectStore:  # sparse: one dict deletion, no move (ticks stay behind)
             if type(entity) is int and entity in self._live:
-                vals = d.vals
-                if entity in vals:
-                    del d.ticks[entity]
-                    d.version += 1
+                v = d.vals.pop(entity, _GONE)
+                if v is not _GONE:
+                    d.stale = True
                     if self._extra:
                         self._extra.pop((entity, component_type), None)
-                    return vals.pop(entity)
+                    return v
                 raise MissingComponentError(
                     f"entity {entity} has no {component_type.__name__} component to remove"
                 )
@@ -1641,10 +1803,16 @@ class World:
         for t, d in self._pd.items():
             if d:
                 self._apply_pending(t, d)
+        self._freshes = False
 
     def _apply_pending(self, t: type, d: dict[int, Any]) -> None:
-        es = np.fromiter(d.keys(), np.int64, len(d))
         vals = list(d.values())
+        if not any(tb.n and t in tb.type_set for tb in self._tables) and all(
+            map(operator.is_, vals, itertools.repeat(_GONE))
+        ):  # only removals, and nobody has the type (adds and removes that cancelled)
+            d.clear()
+            return
+        es = np.fromiter(d.keys(), np.int64, len(d))
         d.clear()
         idx = es & INDEX_MASK
         tids = _i64(self._loc_t)[idx]
@@ -1655,13 +1823,13 @@ class World:
         tick = self._change_tick
         extra = self._extra
         gone = np.fromiter(map(operator.is_, vals, itertools.repeat(_GONE)), bool, len(vals))
-        if _Fresh in set(map(type, vals)):
+        if self._freshes and _Fresh in set(map(type, vals)):
             is_fresh = np.fromiter((type(v) is _Fresh for v in vals), bool, len(vals))
             vals = [v.value if type(v) is _Fresh else v for v in vals]
         else:
             is_fresh = np.zeros(len(vals), bool)
         pick = vals.__getitem__
-        for tid in np.unique(tids).tolist():
+        for tid in _table_ids(tids):
             src = self._tables[tid]
             sel = tids == tid
             if t in src.type_set:
@@ -1781,7 +1949,7 @@ class World:
         if bad.any():
             self._where(int(ents[np.argmax(bad)]))  # raises the precise error
         self._bulk_rows = _i64(self._loc_r)[idx]
-        groups = {int(t): np.flatnonzero(tids == t) for t in np.unique(tids)}
+        groups = {t: np.flatnonzero(tids == t) for t in _table_ids(tids)}
         return ents, groups
 
     def add_components(self, entities: Iterable[int], component: Any) -> None:
@@ -1893,6 +2061,9 @@ class World:
         sl = slice(start, start + k)
         dst.entities[sl] = es
         tick = self._change_tick
+        run = _as_slice(rows)  # ascending consecutive rows (often: created together)
+        pick: Any = rows if run is None else run  # NumPy: a slice copies without a gather
+        rl: list[int] | None = None
         for c in dst.types:
             if c in new:
                 v = new[c]
@@ -1907,12 +2078,17 @@ class World:
                 dst.changed[c][sl] = tick
             else:
                 if c in dst.objs:
-                    dst.objs[c].extend(map(src.objs[c].__getitem__, rows.tolist()))
+                    if run is not None:
+                        dst.objs[c].extend(src.objs[c][run])
+                    else:
+                        if rl is None:
+                            rl = rows.tolist()
+                        dst.objs[c].extend(map(src.objs[c].__getitem__, rl))
                 else:
                     for name, view in dst.np[c].items():
-                        view[sl] = src.np[c][name][rows]
-                dst.added[c][sl] = src.added[c][rows]
-                dst.changed[c][sl] = src.changed[c][rows]
+                        view[sl] = src.np[c][name][pick]
+                dst.added[c][sl] = src.added[c][pick]
+                dst.changed[c][sl] = src.changed[c][pick]
         dst.n = start + k
         idx = es & INDEX_MASK
         _i64(self._loc_t)[idx] = dst.id
@@ -1931,22 +2107,32 @@ class World:
         leaving[rows[rows >= new_n] - new_n] = True
         movers = np.flatnonzero(~leaving) + new_n  # the tail rows that stay
         if len(holes):
-            table.entities[holes] = table.entities[movers]
+            hs, ms = _as_slice(holes), _as_slice(movers)
+            h: Any = holes if hs is None or ms is None else hs
+            mv: Any = movers if hs is None or ms is None else ms
+            table.entities[h] = table.entities[mv]
             for views in table.np.values():
                 for arr in views.values():
-                    arr[holes] = arr[movers]
+                    arr[h] = arr[mv]
             for d in (table.added, table.changed):
                 for arr in d.values():
-                    arr[holes] = arr[movers]
-            hl, ml = holes.tolist(), movers.tolist()
-            for lst in table.objs.values():
-                _each(map(lst.__setitem__, hl, list(map(lst.__getitem__, ml))))
+                    arr[h] = arr[mv]
+            if hs is not None and ms is not None:  # one run each: list slices, C speed
+                for lst in table.objs.values():
+                    lst[hs] = lst[ms]
+            elif table.objs:
+                hl, ml = holes.tolist(), movers.tolist()
+                for lst in table.objs.values():
+                    _each(map(lst.__setitem__, hl, list(map(lst.__getitem__, ml))))
             _i64(self._loc_r)[table.entities[holes] & INDEX_MASK] = holes
         for lst in table.objs.values():
             del lst[new_n:]
         table.n = new_n
 
     def has_component(self, entity: int, component_type: type) -> bool:
+        s = self._sp_live.get(component_type)
+        if s is not None and type(entity) is int and entity in self._live:
+            return entity in s.vals  # a sparse object set: one lookup (esper's cost)
         table, _ = self._where(entity)
         s = self._sparse.get(component_type) if self._sparse else None
         if s is not None:
@@ -1966,6 +2152,11 @@ class World:
 
     def component_for_entity(self, entity: int, component_type: type) -> Any:
         """The (first) component of a type: a live view for columnar types; KeyError if none."""
+        s = self._sp_live.get(component_type)
+        if s is not None and type(entity) is int and entity in self._live:
+            got = s.vals.get(entity, _GONE)  # a sparse object set: one lookup
+            if got is not _GONE:
+                return got
         table, row = self._where(entity)
         if self._sparse and component_type in self._sparse:
             got = self._sparse_get(entity, component_type)
@@ -1982,6 +2173,9 @@ class World:
         return self._view(table, row, component_type, int(entity))
 
     def try_component(self, entity: int, component_type: type) -> Any | None:
+        s = self._sp_live.get(component_type)
+        if s is not None and type(entity) is int and entity in self._live:
+            return s.vals.get(entity)  # a sparse object set: one lookup
         table, row = self._where(entity)
         if self._sparse and component_type in self._sparse:
             got = self._sparse_get(entity, component_type)
@@ -2128,12 +2322,25 @@ class World:
         n = table.n
         cls = t.__ecs_row__  # type: ignore[attr-defined]
         spare = table.spare.pop(t, None)
-        if spare is not None and spare[0] == table.layout:  # the same rows: reuse them
+        views = table.np[t]
+        moved = True  # the objects' entities must be (re)set
+        if spare is not None and spare[3] == table.alloc:  # the same column buffers
             objs, spare_vecs = spare[1], spare[2]
+            moved = spare[0] != table.layout
+            m = len(objs)
+            if m > n:
+                objs = objs[:n]
+                spare_vecs = {k: v[:n] for k, v in spare_vecs.items()}
+            elif m < n:  # rows were added: objects and row views for them
+                new = list(map(cls.__new__, itertools.repeat(cls, n - m)))
+                for name, lst in spare_vecs.items():
+                    more = list(views[name][m:n])
+                    _each(map(cls.__dict__[name].__set__, new, more))
+                    lst.extend(more)
+                objs = objs + new
         else:
             objs = list(map(cls.__new__, itertools.repeat(cls, n)))
             spare_vecs = None
-        views = table.np[t]
         for spec in table.specs[t]:
             vals = views[spec.name][:n]
             if spec.kind == "vec":  # NumPy views of the rows, and a copy to see writes by
@@ -2150,7 +2357,7 @@ class World:
             else:
                 py = vals.tolist()
             _each(map(cls.__dict__[spec.name].__set__, objs, py))
-        if spare_vecs is None:
+        if moved:
             _each(map(ComponentView.entity.__set__, objs, table.ents_a[:n].tolist()))  # type: ignore[attr-defined]
         table.rowobj[t] = objs
         self._epoch += 1  # live views of these rows re-locate, and so call _retract first
@@ -2270,7 +2477,7 @@ class World:
                     for name, py in vecs.items():
                         setattr(o, name, py[r])
                     spare[r] = o
-                table.spare[t] = (table.layout, spare, vecs)
+                table.spare[t] = (table.layout, spare, vecs, table.alloc)
             for r in held:
                 o = objs[r]
                 o.__class__ = view_cls
@@ -2284,7 +2491,7 @@ class World:
     def clear_database(self) -> None:
         """Delete every entity (systems, observers and the registry stay)."""
         systems, observers, watched = self._systems, self._observers, self._watched
-        self.__init__(strict=self.strict)  # type: ignore[misc]
+        self.__init__(strict=self.strict, plain_storage=self.plain_storage)  # type: ignore[misc]
         self._systems, self._observers, self._watched = systems, observers, watched
         for t in watched:
             self._fast.discard(t)
@@ -2395,10 +2602,13 @@ class World:
         self._pd.pop(t, None)
         self._pd_rm.pop(t, None)
         self._pd_add.pop(t, None)
+        self._sp_objs.pop(t, None)
         for stages in (self._stages, self._cstages):
             for sig in [sig for sig in stages if t in sig]:
                 del stages[sig]  # type: ignore[attr-defined]
                 del self._stage_table[sig]
+        for sig in [sig for sig in self._sstages if t in sig]:
+            del self._sstages[sig]
 
     def set_parent(self, child: int, parent: int, on_delete: OnDelete = "cascade") -> None:
         """Make ``child`` a child of ``parent``; when the parent is deleted the child is deleted
