@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plasma_helpers import energy_drift, rel_err
 
 from cgvr.core.errors import InputError
 from cgvr.plasma import (
@@ -18,15 +19,10 @@ from cgvr.plasma import (
     compute_forces_full,
     init_plasma,
     step,
-    total_energy,
 )
 from cgvr.plasma.nlist import LANES, build, neighbor_forces, step_nlist, wrap
 
 BOXES = [None, (3.0, 2.5, 4.0), (1.0, 1.0, 1.0), (1.3, 5.0, 0.95)]
-
-
-def _rel(f: np.ndarray, ref: np.ndarray) -> float:
-    return float(np.abs(f - ref).max() / max(np.abs(ref).max(), 1e-300))
 
 
 @pytest.mark.parametrize("box", BOXES)
@@ -37,7 +33,7 @@ def test_forces_equal_brute_force_in_float64(box) -> None:
     fb, ub = brute_force_forces(state.positions, state.charges, params)
     fa, ua, ca = compute_forces_full(state.positions, state.charges, params)
     fn, un, cn = neighbor_forces(state.positions, state.charges, params)
-    assert _rel(fa, fb) <= 1e-9 and _rel(fn, fb) <= 1e-9
+    assert rel_err(fa, fb) <= 1e-9 and rel_err(fn, fb) <= 1e-9
     assert ua == pytest.approx(ub, rel=1e-9) and un == pytest.approx(ub, rel=1e-9)
     assert ca == pytest.approx(cn) and cn > 1
     # each pair once, equal and opposite: the total force vanishes
@@ -51,7 +47,7 @@ def test_float32_kernel_is_close(box) -> None:
     state = init_plasma(1500, params, seed=2)
     fb, ub = brute_force_forces(state.positions, state.charges, params)
     fn, un, _ = neighbor_forces(state.positions, state.charges, params)
-    assert _rel(fn, fb) <= 1e-4
+    assert rel_err(fn, fb) <= 1e-4
     assert un == pytest.approx(ub, rel=1e-4)
 
 
@@ -130,12 +126,7 @@ def test_energy_conserved_without_damping(precision: str) -> None:
         damping=0.0, restitution=1.0, spread=0.12, coulomb=2e-5, dt=2e-3, precision=precision
     )
     state = init_plasma(256, params, seed=3)
-    e0 = total_energy(state)
-    worst = 0.0
-    for i in range(10_000):
-        step(state, params, algorithm="nlist")
-        if i % 50 == 0:
-            worst = max(worst, abs(total_energy(state) - e0))
+    e0, worst = energy_drift(state, params, 10_000, 50, "nlist")
     assert state.neighbours > 0.5 and state.extra["nlist_builds"] > 1
     assert worst <= 2e-3 * abs(e0)
 
@@ -146,12 +137,7 @@ def test_energy_conserved_in_the_periodic_box() -> None:
         temperature=2e-3, dt=2e-3, precision="float32",
     )  # fmt: skip
     state = init_plasma(800, params, seed=5)
-    e0 = total_energy(state)
-    worst = 0.0
-    for i in range(3000):
-        step(state, params, algorithm="nlist")
-        if i % 25 == 0:
-            worst = max(worst, abs(total_energy(state) - e0))
+    e0, worst = energy_drift(state, params, 3000, 25, "nlist")
     assert worst <= 2e-3 * abs(e0)
 
 

@@ -4,21 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from plasma_helpers import energy_drift
 
 from cgvr.core.errors import InputError, TooLargeError
-from cgvr.plasma import (
-    PlasmaParams,
-    SimulationDiverged,
-    brute_force_forces,
-    compute_forces,
-    compute_forces_full,
-    init_plasma,
-    kinetic_energy,
-    maxwell_boltzmann_fit,
-    maxwell_boltzmann_pdf,
-    step,
-    total_energy,
-)
+from cgvr.plasma import sim
+from cgvr.plasma.sim import PlasmaParams, compute_forces, compute_forces_full, init_plasma, step
 
 
 @pytest.mark.parametrize(
@@ -28,7 +18,7 @@ def test_forces_match_brute_force(n: int, cutoff: float, spread: float) -> None:
     params = PlasmaParams(cutoff=cutoff, spread=spread)
     state = init_plasma(n, params, seed=n)
     f, u, neigh = compute_forces_full(state.positions, state.charges, params)
-    fb, ub = brute_force_forces(state.positions, state.charges, params)
+    fb, ub = sim.brute_force_forces(state.positions, state.charges, params)
     scale = max(np.abs(fb).max(), 1e-300)
     assert np.abs(f - fb).max() <= 1e-9 * scale
     assert u == pytest.approx(ub, rel=1e-9, abs=1e-300)
@@ -43,7 +33,7 @@ def test_every_stencil_matches_brute_force(stencil: str, reach: int) -> None:
     params = PlasmaParams(cutoff=0.15)
     state = init_plasma(1200, params, seed=5)
     f, u, _ = compute_forces_full(state.positions, state.charges, params, stencil, reach)
-    fb, ub = brute_force_forces(state.positions, state.charges, params)
+    fb, ub = sim.brute_force_forces(state.positions, state.charges, params)
     assert np.abs(f - fb).max() <= 1e-9 * np.abs(fb).max()
     assert u == pytest.approx(ub, rel=1e-9)
 
@@ -63,12 +53,7 @@ def test_cutoff_excludes_far_pairs() -> None:
 def test_energy_conserved_without_damping() -> None:
     params = PlasmaParams(damping=0.0, restitution=1.0, spread=0.12, coulomb=2e-5, dt=2e-3)
     state = init_plasma(256, params, seed=3)
-    e0 = total_energy(state)
-    worst = 0.0
-    for i in range(10_000):
-        step(state, params)
-        if i % 50 == 0:
-            worst = max(worst, abs(total_energy(state) - e0))
+    e0, worst = energy_drift(state, params, 10_000, 50)
     assert state.neighbours > 0.5
     assert worst <= 2e-3 * abs(e0)
 
@@ -76,10 +61,10 @@ def test_energy_conserved_without_damping() -> None:
 def test_damping_removes_energy() -> None:
     params = PlasmaParams(damping=2.0, restitution=1.0)
     state = init_plasma(512, params, seed=1)
-    energies = [total_energy(state)]
+    energies = [sim.total_energy(state)]
     for _ in range(200):
         step(state, params)
-        energies.append(total_energy(state))
+        energies.append(sim.total_energy(state))
     assert energies[-1] < 0.5 * energies[0]
 
 
@@ -146,22 +131,22 @@ def test_initial_cloud_is_central_and_charges_balanced() -> None:
 def test_kinetic_energy_is_eq2() -> None:
     state = init_plasma(10, PlasmaParams(mass=2.0), seed=0)
     v = state.velocities
-    assert np.allclose(kinetic_energy(state), 0.5 * 2.0 * (v**2).sum(axis=1))
+    assert np.allclose(sim.kinetic_energy(state), 0.5 * 2.0 * (v**2).sum(axis=1))
 
 
 def test_maxwell_boltzmann_fit_recovers_temperature() -> None:
     rng = np.random.default_rng(0)
     v = rng.normal(0, np.sqrt(0.3), size=(200_000, 3))
     s = np.linalg.norm(v, axis=1)
-    assert maxwell_boltzmann_fit(s) == pytest.approx(0.3, rel=0.01)
+    assert sim.maxwell_boltzmann_fit(s) == pytest.approx(0.3, rel=0.01)
     grid = np.linspace(0, 5, 20001)
-    assert np.trapezoid(maxwell_boltzmann_pdf(grid, 0.3), grid) == pytest.approx(1.0, rel=1e-4)
+    assert np.trapezoid(sim.maxwell_boltzmann_pdf(grid, 0.3), grid) == pytest.approx(1.0, rel=1e-4)
 
 
 def test_nan_is_detected_with_step_number() -> None:
     params = PlasmaParams(coulomb=1.0, softening=0.0, dt=1.0, damping=0.0)
     state = init_plasma(3000, params, seed=0)
-    with pytest.raises(SimulationDiverged, match=r"step \d+.*time step"):
+    with pytest.raises(sim.SimulationDiverged, match=r"step \d+.*time step"):
         for _ in range(200):
             step(state, params)
 

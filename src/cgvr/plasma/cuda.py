@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import cuda
 
+from cgvr.plasma.kernels import cell_coord, coulomb_pair, kick_damp, kick_drift, wall_bounce
 from cgvr.plasma.sim import PlasmaParams, PlasmaState, make_grid
 
 THREADS = 128
@@ -23,9 +24,9 @@ THREADS = 128
 def _hash_kernel(pos, lo, inv_cell, dims, cid):  # pragma: no cover - device code
     i = cuda.grid(1)
     if i < pos.shape[0]:
-        cx = min(max(int((pos[i, 0] - lo[0]) * inv_cell), 0), dims[0] - 1)
-        cy = min(max(int((pos[i, 1] - lo[1]) * inv_cell), 0), dims[1] - 1)
-        cz = min(max(int((pos[i, 2] - lo[2]) * inv_cell), 0), dims[2] - 1)
+        cx = cell_coord(pos[i, 0], lo[0], inv_cell, dims[0])
+        cy = cell_coord(pos[i, 1], lo[1], inv_cell, dims[1])
+        cz = cell_coord(pos[i, 2], lo[2], inv_cell, dims[2])
         cid[i] = (cz * dims[1] + cy) * dims[0] + cx
 
 
@@ -50,17 +51,19 @@ def _force_kernel(spos, sq, start, end, lo, inv_cell, dims, coef, out):  # pragm
     k, rc2, s2, u_rc = coef[0], coef[1], coef[2], coef[3]
     xi, yi, zi, qi = spos[i, 0], spos[i, 1], spos[i, 2], sq[i]
     nx, ny, nz = dims[0], dims[1], dims[2]
-    cx = min(max(int((xi - lo[0]) * inv_cell), 0), nx - 1)
-    cy = min(max(int((yi - lo[1]) * inv_cell), 0), ny - 1)
-    cz = min(max(int((zi - lo[2]) * inv_cell), 0), nz - 1)
+    cx = cell_coord(xi, lo[0], inv_cell, nx)
+    cy = cell_coord(yi, lo[1], inv_cell, ny)
+    cz = cell_coord(zi, lo[2], inv_cell, nz)
     ax = 0.0
     ay = 0.0
     az = 0.0
     u = 0.0
     cnt = 0.0
-    for z in range(max(cz - 1, 0), min(cz + 2, nz)):
-        for y in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for x in range(max(cx - 1, 0), min(cx + 2, nx)):
+    # the 27 neighbour cells, clipped to the grid (comparisons, not min/max: Numba's CUDA target
+    # cannot compile the vararg min/max overloads)
+    for z in range(cz - 1 if cz > 0 else 0, cz + 2 if cz + 2 < nz else nz):
+        for y in range(cy - 1 if cy > 0 else 0, cy + 2 if cy + 2 < ny else ny):
+            for x in range(cx - 1 if cx > 0 else 0, cx + 2 if cx + 2 < nx else nx):
                 c = (z * ny + y) * nx + x
                 for j in range(start[c], end[c]):
                     dx = xi - spos[j, 0]
@@ -68,14 +71,11 @@ def _force_kernel(spos, sq, start, end, lo, inv_cell, dims, coef, out):  # pragm
                     dz = zi - spos[j, 2]
                     r2 = dx * dx + dy * dy + dz * dz
                     if r2 < rc2 and j != i:
-                        inv = 1.0 / (r2 + s2)
-                        kq = k * qi * sq[j]
-                        sinv = math.sqrt(inv)
-                        f = kq * inv * sinv
+                        f, e = coulomb_pair(r2, k * qi * sq[j], s2, u_rc)
                         ax += f * dx
                         ay += f * dy
                         az += f * dz
-                        u += kq * (sinv - u_rc)
+                        u += e
                         cnt += 1.0
     out[i, 0] = ax
     out[i, 1] = ay
@@ -89,23 +89,8 @@ def _drift_kernel(pos, vel, forces, h, dt, radius, restitution):  # pragma: no c
     i = cuda.grid(1)
     if i >= pos.shape[0]:
         return
-    for a in range(3):
-        vel[i, a] += h * forces[i, a]
-        pos[i, a] += dt * vel[i, a]
-    r2 = pos[i, 0] ** 2 + pos[i, 1] ** 2 + pos[i, 2] ** 2
-    if r2 > radius * radius:
-        r = math.sqrt(r2)
-        nx, ny, nz = pos[i, 0] / r, pos[i, 1] / r, pos[i, 2] / r
-        inside = min(max(2.0 * radius - r, 0.0), radius * 0.999999)
-        pos[i, 0] = nx * inside
-        pos[i, 1] = ny * inside
-        pos[i, 2] = nz * inside
-        vn = vel[i, 0] * nx + vel[i, 1] * ny + vel[i, 2] * nz
-        if vn > 0.0:
-            s = (1.0 + restitution) * vn
-            vel[i, 0] -= s * nx
-            vel[i, 1] -= s * ny
-            vel[i, 2] -= s * nz
+    kick_drift(pos, vel, forces, i, h, dt)
+    wall_bounce(pos, vel, i, radius, restitution)
 
 
 @cuda.jit
@@ -113,7 +98,7 @@ def _kick_kernel(vel, forces, h, decay):  # pragma: no cover - device code
     i = cuda.grid(1)
     if i < vel.shape[0]:
         for a in range(3):
-            vel[i, a] = (vel[i, a] + h * forces[i, a]) * decay
+            vel[i, a] = kick_damp(vel[i, a], forces[i, a], h, decay)
 
 
 def _blocks(n: int) -> int:

@@ -27,6 +27,7 @@ import numba as nb
 import numpy as np
 
 from cgvr.core.errors import InputError
+from cgvr.plasma.kernels import cell_coord, kick_damp, kick_drift, sort_by_cell, wall_bounce
 from cgvr.plasma.sim import KERNEL_LOCK, serial_below
 
 #: Rows of the list are padded to a multiple of this with a chargeless far-away dummy, so the
@@ -60,22 +61,12 @@ def _bin(pos, lo0, lo1, lo2, ic0, ic1, ic2, nx, ny, nz, reach, periodic, l0, l1,
     ncell = ex * ey * ez
     cid = np.empty(n, np.int64)
     for i in range(n):
-        cx = min(max(math.floor((pos[i, 0] - lo0) * ic0), 0), nx - 1)
-        cy = min(max(math.floor((pos[i, 1] - lo1) * ic1), 0), ny - 1)
-        cz = min(max(math.floor((pos[i, 2] - lo2) * ic2), 0), nz - 1)
+        cx = cell_coord(pos[i, 0], lo0, ic0, nx)
+        cy = cell_coord(pos[i, 1], lo1, ic1, ny)
+        cz = cell_coord(pos[i, 2], lo2, ic2, nz)
         cid[i] = ((cz + reach) * ey + cy + reach) * ex + cx + reach
-    cnt = np.zeros(ncell, np.int64)
-    for i in range(n):
-        cnt[cid[i]] += 1
-    lstart = np.zeros(ncell + 1, np.int64)
-    for c in range(ncell):
-        lstart[c + 1] = lstart[c] + cnt[c]
-    fill = lstart[:-1].copy()
-    order = np.empty(n, np.int64)
-    for i in range(n):
-        c = cid[i]
-        order[fill[c]] = i
-        fill[c] += 1
+    order, lstart = sort_by_cell(cid, ncell)
+    cnt = lstart[1:] - lstart[:-1]
     own = np.full(ncell, -1, np.int64)
     if periodic:
         for gz in range(ez):
@@ -130,19 +121,20 @@ def _bin(pos, lo0, lo1, lo2, ic0, ic1, ic2, nx, ny, nz, reach, periodic, l0, l1,
     return order, lidx, owner, shift, gidx, cstart, cend, cell
 
 
+@nb.njit(inline="always")
+def _stencil_origin(x, y, z, lidx, cell, i, ex, ey):  # pragma: no cover - inlined
+    """Slot, coordinates and ext-cell x, y, z of local i: where its stencil of rows starts."""
+    e = lidx[i]
+    c = cell[i]
+    return e, x[e], y[e], z[e], c % ex, (c // ex) % ey, c // (ex * ey)
+
+
 @nb.njit(parallel=True, fastmath=True, cache=True)
 def _count(x, y, z, lidx, cstart, cend, cell, ex, ey, reach, rs2, start, cand):  # pragma: no cover
     """Pairs within rs of each local (row sums, vectorized); candidates per local."""
     n = lidx.shape[0]
     for i in nb.prange(n):
-        e = lidx[i]
-        xi = x[e]
-        yi = y[e]
-        zi = z[e]
-        c = cell[i]
-        cx = c % ex
-        cy = (c // ex) % ey
-        cz = c // (ex * ey)
+        _e, xi, yi, zi, cx, cy, cz = _stencil_origin(x, y, z, lidx, cell, i, ex, ey)
         k = 0
         m = 0
         for dz in range(-reach, reach + 1):
@@ -169,14 +161,7 @@ def _fill(x, y, z, lidx, cstart, cend, cell, ex, ey, reach, rs2, start, nbr, max
     for t in nb.prange(CHUNKS):
         tmp = np.empty(maxcand + 1, np.uint32)
         for i in range(t * per, min(n, (t + 1) * per)):
-            e = lidx[i]
-            xi = x[e]
-            yi = y[e]
-            zi = z[e]
-            c = cell[i]
-            cx = c % ex
-            cy = (c // ex) % ey
-            cz = c // (ex * ey)
+            e, xi, yi, zi, cx, cy, cz = _stencil_origin(x, y, z, lidx, cell, i, ex, ey)
             k = 0
             for dz in range(-reach, reach + 1):
                 for dy in range(-reach, reach + 1):
@@ -287,26 +272,9 @@ def _drift_range(
     m = 0.0
     nbad = 0
     for i in range(i0, i1):
-        for a in range(3):
-            vel[i, a] += h * forces[i, a]
-            pos[i, a] += dt * vel[i, a]
+        kick_drift(pos, vel, forces, i, h, dt)
         if sphere:
-            r2 = pos[i, 0] ** 2 + pos[i, 1] ** 2 + pos[i, 2] ** 2
-            if r2 > radius * radius:
-                r = math.sqrt(r2)
-                nxx = pos[i, 0] / r
-                nyy = pos[i, 1] / r
-                nzz = pos[i, 2] / r
-                inside = min(max(2.0 * radius - r, 0.0), radius * 0.999999)
-                pos[i, 0] = nxx * inside
-                pos[i, 1] = nyy * inside
-                pos[i, 2] = nzz * inside
-                vn = vel[i, 0] * nxx + vel[i, 1] * nyy + vel[i, 2] * nzz
-                if vn > 0.0:
-                    s = (1.0 + restitution) * vn
-                    vel[i, 0] -= s * nxx
-                    vel[i, 1] -= s * nyy
-                    vel[i, 2] -= s * nzz
+            wall_bounce(pos, vel, i, radius, restitution)
         dx = pos[i, 0] - ref[i, 0]
         dy = pos[i, 1] - ref[i, 1]
         dz = pos[i, 2] - ref[i, 2]
@@ -348,7 +316,7 @@ def _kick_range(vel, forces, out, coulomb, h, decay, i0, i1):  # pragma: no cove
         for a in range(3):
             f = coulomb * out[a, i]
             forces[i, a] = f
-            vel[i, a] = (vel[i, a] + h * f) * decay
+            vel[i, a] = kick_damp(vel[i, a], f, h, decay)
 
 
 @nb.njit(parallel=True, cache=True)

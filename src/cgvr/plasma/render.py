@@ -76,6 +76,41 @@ def _project(pos: np.ndarray, cam: Camera, radius: float, w: int, h: int):
     return px, py, depth.astype(np.float32), pr
 
 
+@nb.njit(inline="always")
+def _rows(py, r, top, bottom):  # pragma: no cover - inlined into the numba kernels
+    """Pixel rows [y0, y1) a splat of radius ``r`` centred at row ``py`` covers, cut to
+    [top, bottom) (the image, or one band of it)."""
+    return max(int(py - r), top), min(int(py + r) + 1, bottom)
+
+
+@nb.njit(inline="always")
+def _footprint(px, py, r, w, top, bottom):  # pragma: no cover - inlined into the numba kernels
+    """Pixel box x0, x1, y0, y1 of a splat of radius ``r`` at (px, py): columns cut to the
+    image, rows to [top, bottom)."""
+    x0 = max(int(px - r), 0)
+    x1 = min(int(px + r) + 1, w)
+    y0, y1 = _rows(py, r, top, bottom)
+    return x0, x1, y0, y1
+
+
+@nb.njit(inline="always")
+def _bands(py, r, depth, h, band):  # pragma: no cover - inlined into the numba kernels
+    """Bands [b0, b1) of ``band`` rows that a splat overlaps (none when it is behind the camera
+    or off the image)."""
+    if depth <= 0:
+        return 0, 0
+    y0, y1 = _rows(py, r, 0, h)
+    if y1 <= y0:
+        return 0, 0
+    return y0 // band, (y1 - 1) // band + 1
+
+
+@nb.njit(inline="always")
+def _unit_u8(v):  # pragma: no cover - inlined into the numba kernels
+    """A [0, 1] intensity (clipped) as uint8, rounded."""
+    return np.uint8(min(max(v, 0.0), 1.0) * 255.0 + 0.5)
+
+
 @nb.njit(cache=True)
 def _bin_bands(py, rad, depth, order, h, band):  # pragma: no cover - numba
     """Particles (in ``order``) listed per band of rows they overlap: CSR (start, items)."""
@@ -83,13 +118,8 @@ def _bin_bands(py, rad, depth, order, h, band):  # pragma: no cover - numba
     start = np.zeros(nb_ + 1, np.int64)
     for k in range(order.shape[0]):
         i = order[k]
-        if depth[i] <= 0:
-            continue
-        y0 = max(int(py[i] - rad[i]), 0)
-        y1 = min(int(py[i] + rad[i]) + 1, h)
-        if y1 <= y0:
-            continue
-        for b in range(y0 // band, (y1 - 1) // band + 1):
+        b0, b1 = _bands(py[i], rad[i], depth[i], h, band)
+        for b in range(b0, b1):
             start[b + 1] += 1
     for b in range(nb_):
         start[b + 1] += start[b]
@@ -97,13 +127,8 @@ def _bin_bands(py, rad, depth, order, h, band):  # pragma: no cover - numba
     items = np.empty(start[-1], np.int64)
     for k in range(order.shape[0]):
         i = order[k]
-        if depth[i] <= 0:
-            continue
-        y0 = max(int(py[i] - rad[i]), 0)
-        y1 = min(int(py[i] + rad[i]) + 1, h)
-        if y1 <= y0:
-            continue
-        for b in range(y0 // band, (y1 - 1) // band + 1):
+        b0, b1 = _bands(py[i], rad[i], depth[i], h, band)
+        for b in range(b0, b1):
             items[fill[b]] = i
             fill[b] += 1
     return start, items
@@ -121,10 +146,7 @@ def _over(img, out, px, py, rad, col, start, items, opacity, band):  # pragma: n
         for k in range(start[b], start[b + 1]):
             i = items[k]
             r = rad[i]
-            x0 = max(int(px[i] - r), 0)
-            x1 = min(int(px[i] + r) + 1, w)
-            y0 = max(int(py[i] - r), r0)
-            y1 = min(int(py[i] + r) + 1, r1)
+            x0, x1, y0, y1 = _footprint(px[i], py[i], r, w, r0, r1)
             inv = 1.0 / (r * r)
             c0 = col[i, 0]
             c1 = col[i, 1]
@@ -143,8 +165,7 @@ def _over(img, out, px, py, rad, col, start, items, opacity, band):  # pragma: n
         for yy in range(r0, r1):
             for xx in range(w):
                 for c in range(3):
-                    v = min(max(img[yy, xx, c], 0.0), 1.0)
-                    out[yy, xx, c] = np.uint8(v * 255.0 + 0.5)
+                    out[yy, xx, c] = _unit_u8(img[yy, xx, c])
 
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
@@ -162,10 +183,7 @@ def _add(img, out, px, py, rad, col, start, items, gain, lut, lut_scale, band): 
         for k in range(start[b], start[b + 1]):
             i = items[k]
             r = rad[i]
-            x0 = max(int(px[i] - r), 0)
-            x1 = min(int(px[i] + r) + 1, w)
-            y0 = max(int(py[i] - r), r0)
-            y1 = min(int(py[i] + r) + 1, r1)
+            x0, x1, y0, y1 = _footprint(px[i], py[i], r, w, r0, r1)
             inv = 1.0 / (r * r)
             for xx in range(x0, x1):
                 dx = (xx + 0.5 - px[i]) ** 2 * inv
@@ -207,10 +225,7 @@ def _spheres(
         for k in range(start[b], start[b + 1]):
             i = items[k]
             r = rad[i]
-            x0 = max(int(px[i] - r), 0)
-            x1 = min(int(px[i] + r) + 1, w)
-            y0 = max(int(py[i] - r), r0)
-            y1 = min(int(py[i] + r) + 1, r1)
+            x0, x1, y0, y1 = _footprint(px[i], py[i], r, w, r0, r1)
             for yy in range(y0, y1):
                 ny = -(yy + 0.5 - py[i]) / r
                 for xx in range(x0, x1):
@@ -231,7 +246,7 @@ def _spheres(
         for yy in range(r0, r1):
             for xx in range(w):
                 for c in range(3):
-                    out[yy, xx, c] = np.uint8(min(max(img[yy, xx, c], 0.0), 1.0) * 255.0 + 0.5)
+                    out[yy, xx, c] = _unit_u8(img[yy, xx, c])
 
 
 def _exposure_lut() -> np.ndarray:

@@ -20,6 +20,14 @@ import numba as nb
 import numpy as np
 
 from cgvr.core.errors import CgvrError, InputError, TooLargeError
+from cgvr.plasma.kernels import (
+    cell_coord,
+    coulomb_pair,
+    kick_damp,
+    kick_drift,
+    sort_by_cell,
+    wall_bounce,
+)
 
 #: Bytes of state and per-step scratch per particle (positions, velocities, forces, charges,
 #: sorted copies, cell ids, ...): what a refusal for an absurd N quotes.
@@ -256,28 +264,13 @@ def make_grid(positions: np.ndarray, cutoff: float) -> Grid:
 def _hash_and_sort(pos, lo0, lo1, lo2, inv_cell, nx, ny, nz):  # pragma: no cover - numba
     """Cell id per particle, counting sort by cell, and the cell start table (Alg. 1 l. 2-4)."""
     n = pos.shape[0]
-    ncell = nx * ny * nz
     cid = np.empty(n, np.int64)
     for i in range(n):
-        cx = int((pos[i, 0] - lo0) * inv_cell)
-        cy = int((pos[i, 1] - lo1) * inv_cell)
-        cz = int((pos[i, 2] - lo2) * inv_cell)
-        cx = min(max(cx, 0), nx - 1)
-        cy = min(max(cy, 0), ny - 1)
-        cz = min(max(cz, 0), nz - 1)
+        cx = cell_coord(pos[i, 0], lo0, inv_cell, nx)
+        cy = cell_coord(pos[i, 1], lo1, inv_cell, ny)
+        cz = cell_coord(pos[i, 2], lo2, inv_cell, nz)
         cid[i] = (cz * ny + cy) * nx + cx
-    start = np.zeros(ncell + 1, np.int64)
-    for i in range(n):
-        start[cid[i] + 1] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(n, np.int64)
-    for i in range(n):
-        c = cid[i]
-        order[fill[c]] = i
-        fill[c] += 1
-    return order, start
+    return sort_by_cell(cid, nx * ny * nz)
 
 
 @nb.njit(parallel=True, fastmath=False, cache=True)
@@ -297,9 +290,9 @@ def _cell_forces(
         yi = sy[i]
         zi = sz[i]
         qi = sq[i]
-        cx = min(max(int((xi - lo0) * inv_cell), 0), nx - 1)
-        cy = min(max(int((yi - lo1) * inv_cell), 0), ny - 1)
-        cz = min(max(int((zi - lo2) * inv_cell), 0), nz - 1)
+        cx = cell_coord(xi, lo0, inv_cell, nx)
+        cy = cell_coord(yi, lo1, inv_cell, ny)
+        cz = cell_coord(zi, lo2, inv_cell, nz)
         ax = 0.0
         ay = 0.0
         az = 0.0
@@ -318,14 +311,11 @@ def _cell_forces(
                     dz = zi - sz[j]
                     r2 = dx * dx + dy * dy + dz * dz
                     if r2 < rc2 and j != i:
-                        inv = 1.0 / (r2 + s2)
-                        kq = k * qi * sq[j]
-                        sinv = math.sqrt(inv)
-                        f = kq * inv * sinv
+                        f, e = coulomb_pair(r2, k * qi * sq[j], s2, u_rc)
                         ax += f * dx
                         ay += f * dy
                         az += f * dz
-                        u += kq * (sinv - u_rc)
+                        u += e
                         c += 1
         fx[i] = ax
         fy[i] = ay
@@ -354,9 +344,9 @@ def _cell_forces_half(
             yi = sy[i]
             zi = sz[i]
             qi = sq[i]
-            cx = min(max(int((xi - lo0) * inv_cell), 0), nx - 1)
-            cy = min(max(int((yi - lo1) * inv_cell), 0), ny - 1)
-            cz = min(max(int((zi - lo2) * inv_cell), 0), nz - 1)
+            cx = cell_coord(xi, lo0, inv_cell, nx)
+            cy = cell_coord(yi, lo1, inv_cell, ny)
+            cz = cell_coord(zi, lo2, inv_cell, nz)
             x0 = max(cx - reach, 0)
             x1 = min(cx + reach, nx - 1)
             side = 2 * reach + 1
@@ -387,17 +377,13 @@ def _cell_forces_half(
                     dz = zi - sz[j]
                     r2 = dx * dx + dy * dy + dz * dz
                     if r2 < rc2:
-                        inv = 1.0 / (r2 + s2)
-                        kq = k * qi * sq[j]
-                        sinv = math.sqrt(inv)
-                        f = kq * inv * sinv
+                        f, e = coulomb_pair(r2, k * qi * sq[j], s2, u_rc)
                         ax += f * dx
                         ay += f * dy
                         az += f * dz
                         b[0, j] -= f * dx
                         b[1, j] -= f * dy
                         b[2, j] -= f * dz
-                        e = kq * (sinv - u_rc)
                         u += e
                         b[3, j] += e
                         c += 1.0
@@ -417,25 +403,13 @@ def _cell_forces_half(
 def _hash_periodic(pos, ic0, ic1, ic2, nx, ny, nz):  # pragma: no cover - numba
     """Alg. 1 l. 2-4 in a periodic box (positions in [0, L)): cell ids, sort, start table."""
     n = pos.shape[0]
-    ncell = nx * ny * nz
     cid = np.empty(n, np.int64)
     for i in range(n):
-        cx = min(max(int(pos[i, 0] * ic0), 0), nx - 1)
-        cy = min(max(int(pos[i, 1] * ic1), 0), ny - 1)
-        cz = min(max(int(pos[i, 2] * ic2), 0), nz - 1)
+        cx = cell_coord(pos[i, 0], 0.0, ic0, nx)
+        cy = cell_coord(pos[i, 1], 0.0, ic1, ny)
+        cz = cell_coord(pos[i, 2], 0.0, ic2, nz)
         cid[i] = (cz * ny + cy) * nx + cx
-    start = np.zeros(ncell + 1, np.int64)
-    for i in range(n):
-        start[cid[i] + 1] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(n, np.int64)
-    for i in range(n):
-        c = cid[i]
-        order[fill[c]] = i
-        fill[c] += 1
-    return order, start
+    return sort_by_cell(cid, nx * ny * nz)
 
 
 @nb.njit(parallel=True, cache=True)
@@ -455,9 +429,9 @@ def _cell_forces_periodic(
         yi = sy[i]
         zi = sz[i]
         qi = sq[i]
-        cx = min(max(int(xi * ic0), 0), nx - 1)
-        cy = min(max(int(yi * ic1), 0), ny - 1)
-        cz = min(max(int(zi * ic2), 0), nz - 1)
+        cx = cell_coord(xi, 0.0, ic0, nx)
+        cy = cell_coord(yi, 0.0, ic1, ny)
+        cz = cell_coord(zi, 0.0, ic2, nz)
         ax = 0.0
         ay = 0.0
         az = 0.0
@@ -481,14 +455,11 @@ def _cell_forces_periodic(
                         dz -= l2 * math.floor(dz / l2 + 0.5)
                         r2 = dx * dx + dy * dy + dz * dz
                         if r2 < rc2 and j != i:
-                            inv = 1.0 / (r2 + s2)
-                            kq = k * qi * sq[j]
-                            sinv = math.sqrt(inv)
-                            f = kq * inv * sinv
+                            f, e = coulomb_pair(r2, k * qi * sq[j], s2, u_rc)
                             ax += f * dx
                             ay += f * dy
                             az += f * dz
-                            u += kq * (sinv - u_rc)
+                            u += e
                             c += 1
         fx[i] = ax
         fy[i] = ay
@@ -664,35 +635,14 @@ def _drift(pos, vel, forces, half_dt_over_m, dt, radius, restitution, box):  # p
     n = pos.shape[0]
     periodic = box[0] > 0.0
     for i in nb.prange(n):
-        for a in range(3):
-            vel[i, a] += half_dt_over_m * forces[i, a]
-            pos[i, a] += dt * vel[i, a]
+        kick_drift(pos, vel, forces, i, half_dt_over_m, dt)
         if periodic:
             for a in range(3):
                 pos[i, a] -= box[a] * math.floor(pos[i, a] / box[a])
                 if pos[i, a] >= box[a]:
                     pos[i, a] = 0.0
-            continue
-        r2 = pos[i, 0] ** 2 + pos[i, 1] ** 2 + pos[i, 2] ** 2
-        if r2 > radius * radius:
-            r = math.sqrt(r2)
-            nxx = pos[i, 0] / r
-            nyy = pos[i, 1] / r
-            nzz = pos[i, 2] / r
-            inside = 2.0 * radius - r
-            if inside > radius * 0.999999:
-                inside = radius * 0.999999
-            if inside < 0.0:
-                inside = 0.0
-            pos[i, 0] = nxx * inside
-            pos[i, 1] = nyy * inside
-            pos[i, 2] = nzz * inside
-            vn = vel[i, 0] * nxx + vel[i, 1] * nyy + vel[i, 2] * nzz
-            if vn > 0.0:
-                s = (1.0 + restitution) * vn
-                vel[i, 0] -= s * nxx
-                vel[i, 1] -= s * nyy
-                vel[i, 2] -= s * nzz
+        else:
+            wall_bounce(pos, vel, i, radius, restitution)
 
 
 @nb.njit(parallel=True, cache=True)
@@ -700,7 +650,7 @@ def _kick(vel, forces, half_dt_over_m, decay):  # pragma: no cover - numba
     n = vel.shape[0]
     for i in nb.prange(n):
         for a in range(3):
-            vel[i, a] = (vel[i, a] + half_dt_over_m * forces[i, a]) * decay
+            vel[i, a] = kick_damp(vel[i, a], forces[i, a], half_dt_over_m, decay)
 
 
 def _refresh_forces(state: PlasmaState, params: PlasmaParams) -> None:
