@@ -75,6 +75,16 @@ def cases(quick: bool = False) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     if not quick:
         v = synth.draw_visitor(1280, 720, seed=1)
         out["visitor, 1280×720"] = (synth.green_screen(v.rgb, v.alpha, seed=1), v.alpha)
+        # held out: a visitor the settings were not tuned on, and harsher compression
+        v = synth.draw_visitor(w, h, seed=21)
+        out["held-out visitor, JPEG quality 70"] = (
+            synth.green_screen(v.rgb, v.alpha, seed=21, jpeg=70),
+            v.alpha,
+        )
+        out["held-out visitor, JPEG quality 60"] = (
+            synth.green_screen(v.rgb, v.alpha, seed=21, jpeg=60),
+            v.alpha,
+        )
     lem = _lemur()
     if lem is not None and not quick:
         fg, a = lem
@@ -85,6 +95,8 @@ def cases(quick: bool = False) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         )
         f2, a2 = synth.add_greenish_object(fg, a)
         out["lemur, holding green-ish things"] = (synth.green_screen(f2, a2, seed=6), a2)
+        # fur through heavy compression: the band must not be widened by the JPEG detector
+        out["held-out lemur, JPEG quality 70"] = (synth.green_screen(fg, a, seed=9, jpeg=70), a)
     return out
 
 

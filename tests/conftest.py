@@ -165,6 +165,23 @@ def launch_chromium(chromium_path: str) -> Iterator[Callable[..., object]]:
                 browser.close()
 
 
+@pytest.fixture(scope="module")
+def fake_camera(launch_chromium: Callable[..., object]) -> Callable[..., object]:
+    """Launch chromium with its fake webcam: ``fake_camera()`` grants it (a test pattern),
+    ``fake_camera(video=path)`` plays a Y4M/MJPEG file as the camera, and
+    ``fake_camera(granted=False)`` denies the page's camera prompt."""
+
+    def launch(*, granted: bool = True, video: Path | None = None) -> object:
+        args = ["--use-fake-device-for-media-stream"]
+        if granted:
+            args.append("--use-fake-ui-for-media-stream")
+        if video is not None:
+            args.append(f"--use-file-for-fake-video-capture={video}")
+        return launch_chromium(args)
+
+    return launch
+
+
 @dataclass
 class StudioTab:
     """A fresh browser page on the studio that records what went wrong in it.

@@ -13,6 +13,7 @@ import pytest
 from ar_glcheck import check_webgl_object
 
 from cgvr.ar.synth import poster, synthetic_sequence
+from cgvr_testing import open_tab
 
 pytestmark = pytest.mark.browser
 
@@ -28,14 +29,7 @@ def write_y4m(path: Path, frames: list[np.ndarray], fps: int = 30) -> None:
 
 
 def _tab(browser: object, url: str) -> tuple[object, list[str]]:
-    context = browser.new_context(viewport={"width": 1200, "height": 900})
-    page = context.new_page()
-    page.set_default_timeout(60_000)
-    errors: list[str] = []
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(f"uncaught: {e}"))
-    page.goto(url + "/ar/", wait_until="networkidle")
-    return page, errors
+    return open_tab(browser, url + "/ar/")
 
 
 def _upload_reference(page: object) -> None:
@@ -49,18 +43,12 @@ def _upload_reference(page: object) -> None:
 
 
 def test_webcam_tracks_the_plane_and_draws_the_object(
-    launch_chromium, studio_url: str, tmp_path: Path
+    fake_camera, studio_url: str, tmp_path: Path
 ) -> None:
     clip = [f.image for f in synthetic_sequence(poster(), 60, (480, 360), max_tilt=35.0)]
     cam = tmp_path / "camera.y4m"
     write_y4m(cam, clip)
-    browser = launch_chromium(
-        [
-            "--use-fake-device-for-media-stream",
-            "--use-fake-ui-for-media-stream",
-            f"--use-file-for-fake-video-capture={cam}",
-        ]
-    )
+    browser = fake_camera(video=cam)
     try:
         page, errors = _tab(browser, studio_url)
         _upload_reference(page)
@@ -84,9 +72,9 @@ def test_webcam_tracks_the_plane_and_draws_the_object(
         browser.close()
 
 
-def test_denied_camera_is_said_on_the_page(launch_chromium, studio_url: str) -> None:
+def test_denied_camera_is_said_on_the_page(fake_camera, studio_url: str) -> None:
     # no fake UI: the prompt is denied
-    browser = launch_chromium(["--use-fake-device-for-media-stream"])
+    browser = fake_camera(granted=False)
     try:
         page, errors = _tab(browser, studio_url)
         _upload_reference(page)

@@ -13,19 +13,26 @@ from cgvr.chromakey.media import write_image
 
 pytestmark = pytest.mark.browser
 
-FAKE_CAMERA = ["--use-fake-device-for-media-stream", "--use-fake-ui-for-media-stream"]
+#: A bound on a wait that makes no progress, so a hang fails with the page's state in the
+#: message before pytest-timeout cuts it short. Not a timing assertion: a loaded machine may
+#: take most of it for the first start, which compiles the keyer's kernels.
+HANG = 240.0
 
 
-def _wait_frames(page: object, n: int, timeout: float = 40.0) -> None:
-    """Poll until the monitor has shown ``n`` composites (no eval: the page's CSP forbids it)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if int(page.get_attribute("#ck-monitor", "data-frames") or 0) >= n:
-            return
+def _wait_frames(page: object, n: int) -> None:
+    """Wait until the monitor has shown ``n`` composites (polled: no eval, the page's CSP
+    forbids it). What fails is the page itself saying something went wrong — an error shown,
+    or the live view stopped — not a count in a fixed time: a websocket that closes under
+    load is reopened by the page (frames go over HTTP meanwhile), and the wait goes on."""
+    deadline = time.monotonic() + HANG
+    while int(page.get_attribute("#ck-monitor", "data-frames") or 0) < n:
         if page.is_visible("#kit-error"):
             pytest.fail(f"the page shows an error: {page.inner_text('#kit-error')}")
+        if page.get_attribute("#ck-monitor", "data-state") == "stopped":
+            pytest.fail(f"the live view stopped: {page.inner_text('#ck-status')}")
+        if time.monotonic() > deadline:
+            pytest.fail(f"no {n} composites and no error: {page.inner_text('#ck-status')}")
         page.wait_for_timeout(100)
-    pytest.fail(f"fewer than {n} composites arrived in {timeout} s")
 
 
 def _tab(browser: object, url: str) -> tuple[object, list[str]]:
@@ -39,8 +46,8 @@ def _tab(browser: object, url: str) -> tuple[object, list[str]]:
     return page, errors
 
 
-def test_live_kiosk_with_a_fake_webcam(launch_chromium, studio_url: str) -> None:
-    browser = launch_chromium(FAKE_CAMERA)
+def test_live_kiosk_with_a_fake_webcam(fake_camera, studio_url: str) -> None:
+    browser = fake_camera()
     try:
         page, errors = _tab(browser, studio_url)
         page.wait_for_selector("#ck-artwork option", state="attached")
@@ -49,8 +56,9 @@ def test_live_kiosk_with_a_fake_webcam(launch_chromium, studio_url: str) -> None
         assert "190 : 174 = 1 : 0.916" in page.inner_text("#ck-ratio")
         page.click("#ck-camera")
         # frames go to the studio and composites come back, repeatedly (a clean checkout
-        # compiles the keyer's kernels first: the page starts that on load, give it time)
-        _wait_frames(page, 3, timeout=90.0)
+        # compiles the keyer's kernels first: the page starts that on load)
+        _wait_frames(page, 3)
+        assert page.get_attribute("#ck-monitor", "data-state") in ("live", "reconnecting")
         assert page.is_visible("#ck-output") and page.is_hidden("#ck-painting")
         assert "Transport" in page.inner_text("#ck-facts")
         size = page.evaluate(
@@ -59,13 +67,14 @@ def test_live_kiosk_with_a_fake_webcam(launch_chromium, studio_url: str) -> None
         )
         assert size == [341, 600]
         page.click("#ck-stop")
+        assert page.get_attribute("#ck-monitor", "data-state") == "stopped"
         assert errors == [], errors
     finally:
         browser.close()
 
 
-def test_denied_camera_says_so(launch_chromium, studio_url: str) -> None:
-    browser = launch_chromium(["--use-fake-device-for-media-stream"])
+def test_denied_camera_says_so(fake_camera, studio_url: str) -> None:
+    browser = fake_camera(granted=False)
     try:
         page, errors = _tab(browser, studio_url)
         page.wait_for_selector("#ck-artwork option", state="attached")
@@ -92,9 +101,29 @@ def test_sample_snapshot_qr_file_mode_and_bad_input(
         page.fill("#ck-height", "180")
         page.click("#ck-decide")
         page.select_option("#ck-artwork", "great-wave")
+        # the live websocket goes through Playwright, which can close it as a loaded studio
+        # does when its keep-alive ping times out (code 1011)
+        sockets: list[object] = []
+
+        def through(ws: object) -> None:
+            ws.connect_to_server()
+            sockets.append(ws)
+
+        page.route_web_socket("**/api/chromakey/ws", through)
         page.click("#ck-sample")
         _wait_frames(page, 2)
         assert "180 cm" in page.inner_text("#ck-facts")
+        assert len(sockets) == 1 and page.get_attribute("#ck-monitor", "data-reconnects") == "0"
+        sockets[0].close(code=1011, reason="keepalive ping timeout")
+        # the page reopens the socket and the composites go on; nothing is shown as an error
+        deadline = time.monotonic() + HANG
+        while page.get_attribute("#ck-monitor", "data-reconnects") == "0":
+            assert not page.is_visible("#kit-error"), page.inner_text("#kit-error")
+            assert time.monotonic() < deadline, page.inner_text("#ck-status")
+            page.wait_for_timeout(100)
+        seen = int(page.get_attribute("#ck-monitor", "data-frames") or 0)
+        _wait_frames(page, seen + 2)
+        assert len(sockets) == 2 and "reopened 1×" in page.inner_text("#ck-facts")
         page.click("#ck-snapshot")
         page.wait_for_selector("#ck-snap:not([hidden]) #ck-qr img")
         url = page.get_attribute("#ck-qr", "data-url")

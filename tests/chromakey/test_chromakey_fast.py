@@ -31,9 +31,10 @@ def test_classify_pass_equals_thresholding_the_numpy_distance() -> None:
     t_lo, t_hi = 20.0, 60.0
     cls = np.empty((h, w), np.uint8)
     spans = np.empty((h, -(-w // SPAN)), np.uint8)
+    dl = np.empty((h, w), np.int16)
     _pass_classify(
         frame.reshape(h, -1), plate.reshape(h, -1), np.float32(LUMA_WEIGHT),
-        np.float32(t_lo**2), np.float32(t_hi**2), cls, spans,
+        np.float32(t_lo**2), np.float32(t_hi**2), cls, spans, dl,
     )  # fmt: skip
     d = weighted_distance(frame, plate)
     ref = (d > t_lo).astype(np.uint8) + (d >= t_hi)

@@ -284,6 +284,85 @@ def test_sharpening_leaves_soft_edges_and_thin_strands_alone() -> None:
     assert np.array_equal(sharpen_hard_edges(fur), fur)
 
 
+def _wide_blur(a: np.ndarray) -> np.ndarray:
+    """A chroma band about as JPEG quality 70 leaves it: 4:2:0, then a Gaussian (σ 1.2 px)."""
+    import cv2
+
+    return cv2.GaussianBlur(_chroma_blur(a), (0, 0), 1.2)
+
+
+def test_luma_judges_a_hard_edge_whose_chroma_band_is_too_wide() -> None:
+    """A disc whose chroma matte is blurred over ~8 px (wider than the chroma-only test lets
+    through) while its luma steps within a pixel: with the luma difference the edge is read
+    as hard and sharpened; a disc whose *luma* is as soft (a real soft edge) is left alone."""
+    from cgvr.chromakey.keyer import sharpen_hard_edges
+
+    truth = _disc()
+    blurred = _wide_blur(truth)
+    assert np.array_equal(sharpen_hard_edges(blurred), blurred)  # too wide for chroma alone
+    luma = (-80.0 * truth).astype(np.int16)  # a dark subject on the sheet: D = α·(F_Y - B_Y)
+    sharp = sharpen_hard_edges(blurred, luma)
+    assert sad(sharp, truth) < 0.6 * sad(blurred, truth)
+    # the outline barely moves (a Gaussian pulls a curved edge's 0.5 crossing in a little)
+    assert sharp.sum() == pytest.approx(np.pi * 24.0**2, rel=0.03)
+    soft_luma = (-80.0 * blurred).astype(np.int16)  # luma as wide as chroma: a soft edge
+    soft = sharpen_hard_edges(blurred, soft_luma)
+    mixed = (blurred > 0.05) & (blurred < 0.95)
+    assert np.abs(soft - blurred)[mixed].max() < 0.05
+
+
+def test_faint_chroma_ringing_with_the_sheets_luma_is_cut() -> None:
+    """Faint matte values 4–8 px beside a high-contrast opaque block (JPEG's chroma ringing)
+    whose luma is the sheet's are capped at their luma-read alpha (0); a faint strand whose
+    luma says it covers 20 % of the pixel keeps its value."""
+    from cgvr.chromakey.keyer import sharpen_hard_edges
+
+    a = np.zeros((60, 80), np.float32)
+    a[:, :30] = 1.0
+    a[:, 34:38] = 0.15  # ringing
+    a[:, 40] = 0.2  # a strand
+    luma = np.zeros(a.shape, np.int16)
+    luma[:, :30] = -90
+    luma[:, 40] = -18  # 0.2 × -90
+    out = sharpen_hard_edges(a, luma)
+    assert np.all(out[:, 34:38] == 0.0)
+    assert np.allclose(out[:, 40], 0.2, atol=0.02)
+    # without the luma nothing can tell them apart: both kept
+    plain = sharpen_hard_edges(a)
+    assert np.all(plain[:, 34:38] == 0.15) and np.all(plain[:, 40] == 0.2)
+
+
+def test_the_chroma_band_is_measured_at_luma_hard_edges() -> None:
+    """hard_band_share reads the chroma blur of the frame at the edges luma shows are hard:
+    wider under a wider blur, the fixed limit where no edge is luma-hard (fur), and it
+    grows with JPEG compression on keyed frames."""
+    from cgvr.chromakey import synth
+    from cgvr.chromakey.keyer import (
+        HARD_BAND_MAX,
+        Keyer,
+        KeySettings,
+        hard_band_share,
+        key_frame,
+    )
+
+    truth = _disc()
+    luma = (-80.0 * truth).astype(np.int16)
+    narrow = hard_band_share(_chroma_blur(truth), luma)
+    wide = hard_band_share(_wide_blur(truth), luma)
+    assert narrow == HARD_BAND_MAX < wide
+    assert hard_band_share(_wide_blur(truth), np.zeros_like(luma)) == HARD_BAND_MAX
+
+    v = synth.draw_visitor(480, 300, seed=9)
+    shares = []
+    for q in (95, 80, 65):
+        frame = synth.green_screen(v.rgb, v.alpha, seed=9, jpeg=q)
+        k = Keyer(KeySettings())
+        k.key(frame)
+        shares.append(k._band_max)
+    assert shares[0] < shares[1] < shares[2], shares
+    assert key_frame(frame).alpha.shape == v.alpha.shape
+
+
 def test_spill_on_an_opaque_rim_is_not_read_as_transparency(monkeypatch) -> None:
     """An opaque skin-coloured block whose outer 3 px carry bounce light from the sheet (20 %
     of the plate's colour added) on a flat sheet: the plain projection of C - B on F̂ - B

@@ -115,16 +115,34 @@ def test_a_1280x720_visitor_beats_ffmpeg() -> None:
         assert ours[metric] < 0.95 * best[metric], (metric, ours, best)
 
 
-def test_jpeg_quality_70_the_guided_refinement_closes_most_of_the_gap() -> None:
-    """JPEG quality 70 rings chroma several pixels beside edges: MSE and gradient beat
-    FFmpeg's best; SAD (many faint values) still trails it, but the refinement of the band
-    by luma takes a large share of it away (before: 0.55 of FFmpeg's best SAD)."""
+def test_jpeg_quality_70_beats_ffmpeg_on_every_metric() -> None:
+    """JPEG quality 70 rings chroma several pixels beside edges and blurs it over a wider
+    band than the frame's 4:2:0 alone: the edges are judged from luma, the chroma-only ones
+    against the band the frame's own hard edges show (a visitor not seen in tuning)."""
     v = synth.draw_visitor(640, 400, seed=21)
     frame = synth.green_screen(v.rgb, v.alpha, seed=21, jpeg=70)
     ours = scores(key_frame(frame).alpha, v.alpha)
     off = scores(key_frame(frame, KeySettings(guided=False)).alpha, v.alpha)
     best = ffmpeg_best(frame, v.alpha, synth.PLATE_RGB, SIMS, BLENDS).best
-    for metric in ("mse", "gradient"):
-        assert ours[metric] < 0.8 * best[metric], (metric, ours, best)
+    for metric in ("sad", "mse", "gradient"):
+        assert ours[metric] < 0.95 * best[metric], (metric, ours, best)
     assert ours["sad"] < 0.9 * off["sad"], (ours, off)
-    assert ours["sad"] < 1.6 * best["sad"], (ours, best)
+
+
+def test_what_wins_jpeg_each_mechanism_on_its_own(monkeypatch) -> None:
+    """The three luma-read mechanisms of the sharpening each lower SAD on a JPEG 70 frame:
+    luma-judged hard edges, the faint-value cap, and the frame's measured chroma band."""
+    import cgvr.chromakey.keyer as keyer
+
+    v = synth.draw_visitor(640, 400, seed=33)
+    frame = synth.green_screen(v.rgb, v.alpha, seed=33, jpeg=70)
+    both = sad(key_frame(frame).alpha, v.alpha)
+    for name, value in (
+        ("LUMA_EDGE_CONTRAST", 1e9),  # luma never judges an edge (nor measures the band)
+        ("FAINT_MAX", 0.0),  # no faint value is capped
+        ("BAND_MIN_SHARE", 2.0),  # the band is never measured: the fixed limit
+    ):
+        with monkeypatch.context() as m:
+            m.setattr(keyer, name, value)
+            without = sad(key_frame(frame).alpha, v.alpha)
+        assert both < 0.95 * without, (name, both, without)

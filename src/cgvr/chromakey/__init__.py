@@ -17,9 +17,12 @@ from cgvr.chromakey.keyer import (
     estimate_key_color,
     estimate_plate,
     guided_refine,
+    hard_band_share,
     key_frame,
+    luma_difference,
     matte,
     sharpen_hard_edges,
+    warm_up,
 )
 from cgvr.chromakey.pipeline import (
     KioskFrame,
@@ -66,9 +69,11 @@ __all__ = [
     "green_screen",
     "green_screen_sample",
     "guided_refine",
+    "hard_band_share",
     "key_frame",
     "list_artworks",
     "load_artwork",
+    "luma_difference",
     "matte",
     "measure_from_matte",
     "measure_height",
@@ -81,5 +86,6 @@ __all__ = [
     "sharpen_hard_edges",
     "target_pixels",
     "visitor_extent",
+    "warm_up",
     "write_video",
 ]

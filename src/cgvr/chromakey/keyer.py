@@ -25,7 +25,12 @@ The paper (§III.B, §IV) keys the visitor in front of a green sheet with a comm
    4:2:0 video and JPEG carry chroma at half resolution (and JPEG rings it beside edges),
    so the band is then refined with luma, which is at full resolution, as the guide of a
    guided filter (:func:`guided_refine`), and hard outlines are restored
-   (:func:`sharpen_hard_edges`).
+   (:func:`sharpen_hard_edges`): an outline is judged hard from its luma wherever the
+   subject's luma differs from the sheet's, and elsewhere against the chroma band that this
+   frame's luma-hard outlines show (:func:`hard_band_share`, the frame's own measure of its
+   compression: wider under a harsher JPEG, never widened for fur); faint values beside a
+   high-contrast outline whose luma is the sheet's are JPEG's ringing and are capped at the
+   alpha their luma gives.
    Method ``"difference"`` is the Keylight/Vlahos colour-difference matte
    ``α = 1 - (K - max(others)) / (K_B - max(others_B))`` against the same local plate.
 4. **Matte clean-up**: garbage matte (polygon), erosion/dilation, feather, and temporal
@@ -68,6 +73,17 @@ SPILL_RIDGE, SPILL_MAX = 1.0, 0.3
 HARD_R, HARD_BAND_R, HARD_BAND_MAX, HARD_GAIN = 4, 6, 0.37, 2.0
 #: What counts as a mixed pixel for "a thin band".
 HARD_MIX = (0.05, 0.95)
+#: Hard edges read from luma (:func:`sharpen_hard_edges`): the subject-sheet luma contrast
+#: (0–255) from which luma is trusted, the largest share of luma-mixed pixels (luma-read
+#: alpha in LUMA_MIX) of a thin band; faint values near opaque pixels of FAINT_CONTRAST or
+#: more within FAINT_R pixels are capped at their luma-read alpha when under FAINT_MAX.
+LUMA_EDGE_CONTRAST, LUMA_BAND_MAX, LUMA_MIX = 35.0, 0.3, (0.1, 0.9)
+FAINT_CONTRAST, FAINT_R, FAINT_MAX = 25.0, 9, 0.3
+#: The chroma band of this frame's hard edges (:func:`hard_band_share`): the quantile of
+#: the chroma-mixed share at luma-hard edges that sets the chroma-only edges' limit, the
+#: limit's ceiling, the share of candidates that must be luma-hard for it to be measured
+#: (a furry subject has too few), and every how many rows it is sampled.
+BAND_QUANTILE, BAND_CAP, BAND_MIN_SHARE, BAND_STEP = 0.9, 0.6, 0.25, 4
 #: Luma weight in the YCbCr distance: shadows on the sheet change luma, not chroma.
 LUMA_WEIGHT = 0.3
 #: Luma weight when unmixing: luma is at full resolution in 4:2:0 video, chroma is not.
@@ -404,17 +420,20 @@ SPAN = 16
 
 
 @nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
-def _pass_classify(frame2, plate2, wy, lo2, hi2, cls, spans):  # type: ignore[no-untyped-def]
+def _pass_classify(frame2, plate2, wy, lo2, hi2, cls, spans, dl):  # type: ignore[no-untyped-def]
     """Class of every pixel by its weighted YCbCr distance ``d`` to the local plate (step 3):
     0 sheet (``d ≤ t_lo``), 2 confident foreground (``d ≥ t_hi``), 1 between; compared as
     squares (no square root, no float image written). ``spans[y, s]``: the largest class in
     pixels ``s·SPAN … (s+1)·SPAN - 1`` of row ``y``. ``frame2``/``plate2``: the images as
-    rows of bytes (a branch-free loop over a flat row is what the compiler vectorizes)."""
+    rows of bytes (a branch-free loop over a flat row is what the compiler vectorizes).
+    ``dl``: the luma difference ``Y(C) - Y(B)`` (int16, truncated), what the sharpening
+    reads to tell a hard outline from fur."""
     h, w = cls.shape
     for y in nb.prange(h):
         frow = frame2[y]
         prow = plate2[y]
         crow = cls[y]
+        drow = dl[y]
         for x in range(w):
             r = np.float32(frow[3 * x]) - np.float32(prow[3 * x])
             g = np.float32(frow[3 * x + 1]) - np.float32(prow[3 * x + 1])
@@ -424,6 +443,7 @@ def _pass_classify(frame2, plate2, wy, lo2, hi2, cls, spans):  # type: ignore[no
             cr = _HALF * r + _CR_G * g + _CR_B * b
             d2 = wy * yy * yy + cb * cb + cr * cr
             crow[x] = np.uint8(d2 > lo2) + np.uint8(d2 >= hi2)
+            drow[x] = np.int16(yy)
         for s in range(spans.shape[1]):
             m = np.uint8(0)
             for x in range(s * SPAN, min(w, (s + 1) * SPAN)):
@@ -678,8 +698,8 @@ def _pass_color(frame, plate, alpha, key_ch, mode, strength, background, has_bg,
 
 @nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
 def _pass_finish(  # type: ignore[no-untyped-def]
-    a, spans, sharpen, r, rb, fmax, gain, mlo, mhi, prev, pspans, weight, has_prev, track,
-    frame, plate, key_ch, mode, strength, background, has_bg, alpha, fg, out,
+    a, dl, spans, sharpen, r, rb, fmax, gain, mlo, mhi, lp, fr, prev, pspans, weight, has_prev,
+    track, frame, plate, key_ch, mode, strength, background, has_bg, alpha, fg, out,
 ):  # fmt: skip
     """Sharpening, temporal smoothing and colour in one pass over the frame (no garbage
     matte, erosion or feather in between): the same values as the three passes in turn.
@@ -701,7 +721,11 @@ def _pass_finish(  # type: ignore[no-untyped-def]
                 continue
             nonzero = False
             for x in range(xa, xb):
-                v = _sharp_px(a, y, x, r, rb, fmax, gain, mlo, mhi) if sharpen else a[y, x]
+                v = (
+                    _sharp_px(a, dl, y, x, r, rb, fmax, gain, mlo, mhi, lp, fr)
+                    if sharpen
+                    else a[y, x]
+                )
                 if has_prev:
                     v = _temporal_px(v, prev[y, x], weight)
                 if track:
@@ -754,6 +778,7 @@ class Keyer:
         # the runs' classes, and the runs of the previous matte that are non-zero
         self._scratch: dict[str, np.ndarray] = {}
         self._pspans: np.ndarray | None = None
+        self._band_max: float | None = None  # hard_band_share of the plate's frame
         self._key: np.ndarray | None = (
             None
             if self.settings.key_color is None
@@ -765,6 +790,7 @@ class Keyer:
         self._prev = None
         self._pspans = None
         self._plate = None
+        self._band_max = None
         if self.settings.key_color is None:
             self._key = None
 
@@ -789,6 +815,7 @@ class Keyer:
         else:
             plate, B = None, None
         try:
+            fresh_plate = plate is None
             if plate is None:
                 plate = estimate_plate(f, self._key)
                 B = upsample_to(plate.grid, w, h)
@@ -821,14 +848,16 @@ class Keyer:
         assert B is not None
         # no garbage matte, erosion or feather: the last three steps run as one pass
         fused = s.garbage is None and s.erode == 0 and s.feather <= 0
+        band_max = HARD_BAND_MAX
         if s.method == "distance":
             ns = -(-w // SPAN)
             cls = self._buffer("cls", (h, w), np.uint8)
             ero = self._buffer("ero", (h, w), np.uint8)
             spans = self._buffer("spans", (h, ns), np.uint8)
+            dl = self._buffer("dl", (h, w), np.int16)
             _pass_classify(
                 f.reshape(h, -1), B.reshape(h, -1), np.float32(LUMA_WEIGHT),
-                np.float32(t_lo * t_lo), np.float32(t_hi * t_hi), cls, spans,
+                np.float32(t_lo * t_lo), np.float32(t_hi * t_hi), cls, spans, dl,
             )  # fmt: skip
             # interior: confident (class 2) everywhere within r, i.e. the erosion is 2
             r = max(3, round(min(h, w) / 150))
@@ -852,8 +881,15 @@ class Keyer:
             if s.guided and s.unmix:
                 refined = self._buffer("guided", (h, w), np.float32) if fused else None
                 alpha = guided_refine(alpha, f, spans, refined)
+            if s.sharpen:
+                # the frame's chroma blur, measured with the plate (a stream's compression
+                # does not change from frame to frame; its light, which the plate follows,
+                # sets the luma contrast the measure reads)
+                if fresh_plate or self._band_max is None:
+                    self._band_max = hard_band_share(alpha, dl, spans)
+                band_max = self._band_max
             if s.sharpen and not fused:
-                alpha = sharpen_hard_edges(alpha)
+                alpha = sharpen_hard_edges(alpha, dl, band_max)
         else:
             _pass_difference(f, B, plate.key_channel, alpha)
             # clip black/white from the noise of the raw matte on the sheet
@@ -888,10 +924,11 @@ class Keyer:
             fg = np.zeros((h, w, 3), np.uint8)
             if bg is not None:
                 out = bg.copy()
+            dl = self._scratch["dl"] if s.method == "distance" else np.zeros((1, 1), np.int16)
             _pass_finish(
-                alpha, spans, s.sharpen and s.method == "distance", HARD_R, HARD_BAND_R,
-                np.float32(HARD_BAND_MAX), np.float32(HARD_GAIN),
-                np.float32(HARD_MIX[0]), np.float32(HARD_MIX[1]),
+                alpha, dl, spans, s.sharpen and s.method == "distance", HARD_R, HARD_BAND_R,
+                np.float32(band_max), np.float32(HARD_GAIN),
+                np.float32(HARD_MIX[0]), np.float32(HARD_MIX[1]), _luma_params(), FAINT_R,
                 prev if prev is not None else alpha, pspans, np.float32(s.temporal), has_prev,
                 track, f, B, plate.key_channel, _DESPILL_MODE[s.despill], np.float32(s.spill),
                 bg if bg is not None else out, bg is not None, final, fg, out,
@@ -1060,7 +1097,24 @@ def _guided(a, luma, spans, r, eps, low, rl, clip, clip_c, out):  # type: ignore
                 out[y, x] = min(max(q, np.float32(0.0)), np.float32(1.0))
 
 
-def sharpen_hard_edges(alpha: np.ndarray) -> np.ndarray:
+def luma_difference(frame: np.ndarray, plate: np.ndarray) -> np.ndarray:
+    """``Y(C) - Y(B)`` (BT.601 luma of the frame minus that of the clean plate at full
+    resolution), int16 truncated as the classify pass writes it: the channel a 4:2:0 stream
+    keeps at full resolution, which :func:`sharpen_hard_edges` reads."""
+    d = np.asarray(frame, np.float32)[..., :3] - np.asarray(plate, np.float32)[..., :3]
+    return (d @ _YCC[0]).astype(np.int16)
+
+
+def _luma_params() -> np.ndarray:
+    return np.array(
+        [LUMA_EDGE_CONTRAST, LUMA_BAND_MAX, LUMA_MIX[0], LUMA_MIX[1], FAINT_CONTRAST, FAINT_MAX],
+        np.float32,
+    )
+
+
+def sharpen_hard_edges(
+    alpha: np.ndarray, luma_diff: np.ndarray | None = None, band_max: float | None = None
+) -> np.ndarray:
     """Undo the blur that 4:2:0 chroma subsampling puts on *hard* matte edges.
 
     Camera streams and JPEGs carry chroma at half resolution, so a subject's sharp outline
@@ -1071,25 +1125,136 @@ def sharpen_hard_edges(alpha: np.ndarray) -> np.ndarray:
     window) — the matte is a blurred step, and a contrast gain about 0.5 restores it without
     moving the edge (the 0.5 crossing stays put). Hair and fur have wide bands of mixed
     pixels and strands that never reach opaque, so they are not touched.
+
+    With ``luma_diff`` (:func:`luma_difference`; the keyer passes the classify pass's), the
+    edge's width is read from luma, which compression leaves at full resolution, wherever
+    the subject's luma differs from the sheet's by ``LUMA_EDGE_CONTRAST`` or more: under
+    JPEG the *chroma* band of a hard outline widens (quantization rings it 3–9 px out) and
+    would pass for fur, while its luma still steps within a pixel or two. By the compositing
+    equation a pixel's luma difference is ``α·(F_Y - B_Y)``, so ``D / D_F`` (``D_F``: the
+    mean over the opaque pixels within ``HARD_R``) is the pixel's luma-read alpha; the edge
+    is hard when under ``LUMA_BAND_MAX`` of the window is luma-mixed. A faint value (under
+    ``FAINT_MAX``) near opaque pixels of strong luma contrast (``FAINT_CONTRAST``, within
+    ``FAINT_R``) is capped at its luma-read alpha: chroma ringing on the sheet has the
+    sheet's luma, a real strand the luma its coverage gives it.
+
+    ``band_max``: the limit on the chroma-mixed share for edges luma cannot judge (default
+    ``HARD_BAND_MAX``; the keyer passes :func:`hard_band_share`'s measure of the frame).
     """
     a = np.ascontiguousarray(alpha, np.float32)
     out = np.empty_like(a)
+    dl = (
+        np.zeros((1, 1), np.int16)
+        if luma_diff is None
+        else np.ascontiguousarray(luma_diff, np.int16)
+    )
+    if luma_diff is not None and dl.shape != a.shape:
+        raise InputError(f"luma difference {dl.shape} and matte {a.shape} differ in size")
+    fmax = HARD_BAND_MAX if band_max is None else band_max
     _sharpen(
-        a, HARD_R, HARD_BAND_R, np.float32(HARD_BAND_MAX), np.float32(HARD_GAIN),
-        np.float32(HARD_MIX[0]), np.float32(HARD_MIX[1]), out,
+        a, dl, HARD_R, HARD_BAND_R, np.float32(fmax), np.float32(HARD_GAIN),
+        np.float32(HARD_MIX[0]), np.float32(HARD_MIX[1]), _luma_params(), FAINT_R, out,
     )  # fmt: skip
     return out
 
 
+def hard_band_share(
+    alpha: np.ndarray, luma_diff: np.ndarray, spans: np.ndarray | None = None
+) -> float:
+    """How wide this frame's chroma band is at edges that luma shows are hard.
+
+    Compression blurs chroma by an amount the frame itself shows: at an outline whose luma
+    steps within a pixel or two (the test of :func:`sharpen_hard_edges`), the width of the
+    chroma matte's band is the blur, not the subject. The ``BAND_QUANTILE`` of the
+    chroma-mixed share over those edges (every ``BAND_STEP``-th row) is then the limit for
+    edges luma cannot judge (a red sleeve as bright as the sheet): a band no wider than the
+    frame's known hard edges is a blurred hard edge too. Clamped to ``HARD_BAND_MAX`` …
+    ``BAND_CAP``; ``HARD_BAND_MAX`` when under ``BAND_MIN_SHARE`` of the candidate pixels
+    are luma-hard (fur and hair: the band there is the subject's own).
+    """
+    a = np.ascontiguousarray(alpha, np.float32)
+    dl = np.ascontiguousarray(luma_diff, np.int16)
+    h, w = a.shape
+    if dl.shape != a.shape:
+        raise InputError(f"luma difference {dl.shape} and matte {a.shape} differ in size")
+    if spans is None:
+        spans = np.ones((h, -(-w // SPAN)), np.uint8)
+    bins = 64
+    hist = np.zeros((-(-h // BAND_STEP), bins + 1), np.int32)
+    _band_stats(
+        a, dl, spans, HARD_R, HARD_BAND_R, np.float32(HARD_MIX[0]), np.float32(HARD_MIX[1]),
+        _luma_params(), BAND_STEP, hist,
+    )  # fmt: skip
+    counts = hist.sum(axis=0)
+    hard = counts[:bins]
+    n_hard = int(hard.sum())
+    if n_hard < max(50, BAND_MIN_SHARE * int(counts[bins])):
+        return HARD_BAND_MAX
+    k = int(np.searchsorted(np.cumsum(hard), BAND_QUANTILE * n_hard))
+    share = (k + 1) / bins  # the bin's upper edge
+    return float(min(max(share, HARD_BAND_MAX), BAND_CAP))
+
+
+@nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
+def _band_stats(a, dl, spans, r, rb, mlo, mhi, lp, step, hist):  # type: ignore[no-untyped-def]
+    """Per sampled row: a histogram of the chroma-mixed share at luma-hard candidate pixels
+    (columns 0..bins-1), and the number of candidates (opaque and clear near: last column)."""
+    h, w = a.shape
+    bins = hist.shape[1] - 1
+    win = np.float32((2 * rb + 1) * (2 * rb + 1))
+    for i in nb.prange(hist.shape[0]):
+        y = i * step
+        for s in range(spans.shape[1]):
+            if spans[y, s] == 0:
+                continue
+            for x in range(s * SPAN, min(w, (s + 1) * SPAN)):
+                v = a[y, x]
+                if not (0.0 < v < 1.0):
+                    continue
+                opaque = False
+                clear = False
+                for yy in range(max(0, y - r), min(h, y + r + 1)):
+                    for xx in range(max(0, x - r), min(w, x + r + 1)):
+                        u = a[yy, xx]
+                        opaque |= u > 0.99
+                        clear |= u < 0.01
+                    if opaque and clear:
+                        break
+                if not (opaque and clear):
+                    continue
+                hist[i, bins] += 1
+                df = _opaque_luma(a, dl, y, x, r, 2)
+                if not abs(df) > lp[0]:
+                    continue
+                inv = np.float32(1.0) / df
+                nl = 0
+                nc = 0
+                for dy in range(-rb, rb + 1):
+                    yy = min(max(y + dy, 0), h - 1)
+                    for dx in range(-rb, rb + 1):
+                        xx = min(max(x + dx, 0), w - 1)
+                        t = np.float32(dl[yy, xx]) * inv
+                        nl += lp[2] < t < lp[3]
+                        u = a[yy, xx]
+                        nc += mlo <= u <= mhi
+                if nl >= lp[1] * win:
+                    continue
+                hist[i, min(int(nc / win * bins), bins - 1)] += 1
+
+
 @nb.njit(inline="always", fastmath=True)
-def _sharp_px(a, y, x, r, rb, fmax, gain, mlo, mhi):  # type: ignore[no-untyped-def]
+def _sharp_px(a, dl, y, x, r, rb, fmax, gain, mlo, mhi, lp, fr):  # type: ignore[no-untyped-def]
     """Alpha at (y, x) after :func:`sharpen_hard_edges`: only mixed pixels are looked at (a
     thin set at any resolution): opaque and clear within ``r`` (outside the frame ignored),
-    and the share of mixed pixels within ``rb`` (edges replicated)."""
+    and the share of mixed pixels within ``rb`` (edges replicated) — luma-mixed where the
+    luma contrast ``lp[0]`` allows (``dl`` the frame's size), else chroma-mixed. ``lp``:
+    contrast, band share, luma-mixed range (2), faint contrast, faint limit; ``fr``: the
+    faint pixels' window radius."""
     h, w = a.shape
     v = a[y, x]
     if not (0.0 < v < 1.0):
         return v
+    luma = dl.shape[0] == h and dl.shape[1] == w
     opaque = False
     clear = False
     for yy in range(max(0, y - r), min(h, y + r + 1)):
@@ -1099,28 +1264,74 @@ def _sharp_px(a, y, x, r, rb, fmax, gain, mlo, mhi):  # type: ignore[no-untyped-
             clear |= u < 0.01
         if opaque and clear:
             break
-    if not (opaque and clear):
-        return v
-    n = 0
-    limit = fmax * (2 * rb + 1) * (2 * rb + 1)
-    for dy in range(-rb, rb + 1):
-        yy = min(max(y + dy, 0), h - 1)
-        for dx in range(-rb, rb + 1):
-            xx = min(max(x + dx, 0), w - 1)
-            u = a[yy, xx]
-            if mlo <= u <= mhi:
-                n += 1
-        if n >= limit:  # a wide band of mixed pixels: a soft edge
-            return v
-    v = (v - 0.5) * gain + 0.5
-    return min(max(v, 0.0), 1.0)
+    out = v
+    df = np.float32(0.0)
+    if opaque and clear:
+        df = _opaque_luma(a, dl, y, x, r, 2) if luma else np.float32(0.0)
+        strong = luma and abs(df) > lp[0]
+        n = 0
+        hard = True
+        if strong:
+            inv = np.float32(1.0) / df
+            limit = lp[1] * (2 * rb + 1) * (2 * rb + 1)
+            llo = lp[2]
+            lhi = lp[3]
+            for dy in range(-rb, rb + 1):
+                yy = min(max(y + dy, 0), h - 1)
+                for dx in range(-rb, rb + 1):
+                    xx = min(max(x + dx, 0), w - 1)
+                    t = np.float32(dl[yy, xx]) * inv
+                    if llo < t < lhi:
+                        n += 1
+                if n >= limit:  # luma changes over a wide band: a soft edge
+                    hard = False
+                    break
+        else:
+            limit = fmax * (2 * rb + 1) * (2 * rb + 1)
+            for dy in range(-rb, rb + 1):
+                yy = min(max(y + dy, 0), h - 1)
+                for dx in range(-rb, rb + 1):
+                    xx = min(max(x + dx, 0), w - 1)
+                    u = a[yy, xx]
+                    if mlo <= u <= mhi:
+                        n += 1
+                if n >= limit:  # a wide band of mixed pixels: a soft edge
+                    hard = False
+                    break
+        if hard:
+            out = min(max((v - 0.5) * gain + 0.5, 0.0), 1.0)
+    if luma and 0.0 < out < lp[5]:
+        # a faint value: capped at the alpha its luma gives, where opaque pixels of strong
+        # luma contrast are near (chroma ringing on the sheet has the sheet's luma); the
+        # wide window is read at every third row and column (the near one, when it found
+        # contrast enough, stands for it)
+        if not abs(df) > lp[4]:
+            df = _opaque_luma(a, dl, y, x, fr, 3)
+        if abs(df) > lp[4]:
+            out = min(out, max(np.float32(dl[y, x]) / df, np.float32(0.0)))
+    return out
+
+
+@nb.njit(inline="always", fastmath=True)
+def _opaque_luma(a, dl, y, x, r, step):  # type: ignore[no-untyped-def]
+    """Mean luma difference of the opaque pixels (alpha > 0.99) within ``r`` of (y, x),
+    every ``step``-th row and column (0 when there are none)."""
+    h, w = a.shape
+    dsum = np.float32(0.0)
+    nop = 0
+    for yy in range(max(0, y - r), min(h, y + r + 1), step):
+        for xx in range(max(0, x - r), min(w, x + r + 1), step):
+            if a[yy, xx] > 0.99:
+                dsum += np.float32(dl[yy, xx])
+                nop += 1
+    return dsum / nop if nop > 0 else np.float32(0.0)
 
 
 @nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
-def _sharpen(a, r, rb, fmax, gain, mlo, mhi, out):  # type: ignore[no-untyped-def]
+def _sharpen(a, dl, r, rb, fmax, gain, mlo, mhi, lp, fr, out):  # type: ignore[no-untyped-def]
     for y in nb.prange(a.shape[0]):
         for x in range(a.shape[1]):
-            out[y, x] = _sharp_px(a, y, x, r, rb, fmax, gain, mlo, mhi)
+            out[y, x] = _sharp_px(a, dl, y, x, r, rb, fmax, gain, mlo, mhi, lp, fr)
 
 
 def temporal_smooth(prev: np.ndarray, cur: np.ndarray, weight: float) -> np.ndarray:
@@ -1203,7 +1414,9 @@ __all__ = [
     "estimate_key_color",
     "estimate_plate",
     "guided_refine",
+    "hard_band_share",
     "key_frame",
+    "luma_difference",
     "matte",
     "rgb_to_ycbcr",
     "sharpen_hard_edges",

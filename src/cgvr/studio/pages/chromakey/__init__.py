@@ -149,7 +149,9 @@ _WARM_DONE = threading.Event()
 def _warm_up() -> None:
     """Compile the keyer's kernels in a child process: Numba writes them to its on-disk
     cache, and this process then only loads them (a compile here would hold the GIL for tens
-    of seconds and starve the live websocket)."""
+    of seconds and starve the live websocket). The loading is done here too, before the
+    first frame is answered: it holds the GIL for a while (seconds on a loaded machine), and
+    is better paid while the page is still being read than between two live frames."""
     try:
         subprocess.run(
             [sys.executable, "-c", "from cgvr.chromakey.keyer import warm_up; warm_up()"],
@@ -157,7 +159,12 @@ def _warm_up() -> None:
             timeout=300,
             check=False,
         )
+        from cgvr.chromakey import warm_up
+
+        warm_up()
     except (OSError, subprocess.SubprocessError):  # pragma: no cover - the frame compiles
+        pass
+    except Exception:  # pragma: no cover - the first frame compiles (and reports) instead
         pass
     finally:
         _WARM_DONE.set()
@@ -188,7 +195,9 @@ def artwork_image(art_id: str, request: Request) -> FileResponse:
 def live_info() -> dict[str, Any]:
     """Which transport the live kiosk can use on this server."""
     ws = any(importlib.util.find_spec(m) is not None for m in ("websockets", "wsproto"))
-    return {"websocket": ws, "max_frame_bytes": MAX_FRAME_BYTES}
+    # ready: the keyer's kernels are compiled and loaded (else the first frame waits for it)
+    ready = _WARM_DONE.is_set() or not _WARM_STARTED.is_set()
+    return {"websocket": ws, "max_frame_bytes": MAX_FRAME_BYTES, "ready": ready}
 
 
 def _height_param(value: str | None) -> float | None:

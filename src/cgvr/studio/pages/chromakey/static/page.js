@@ -19,6 +19,12 @@ const $ = (id) => document.getElementById(id);
 const API = "/api/chromakey";
 const MAX_IN_FLIGHT = 2;
 const CAPTURE_WIDTH = 960;
+// A live websocket that closes (a loaded studio misses its keep-alive pings) is reopened after
+// these pauses (ms); frames go over HTTP meanwhile, and for good if it will not reopen.
+const RECONNECT_DELAYS = [250, 500, 1000, 2000, 4000, 8000];
+
+// A frame sent on a socket that closed before answering: dropped, not an error.
+class ConnectionClosed extends Error {}
 
 const state = {
   artworks: [],
@@ -35,6 +41,8 @@ const state = {
   transport: "http",
   socket: null,
   pending: [],
+  reconnecting: false,
+  reconnects: 0,
   outputUrl: null,
   pendingUrl: null,
   session: Math.random().toString(36).slice(2, 12),
@@ -137,29 +145,84 @@ function sendSettings() {
   if (state.socket?.readyState === WebSocket.OPEN) state.socket.send(JSON.stringify(settings()));
 }
 
+function setLiveState(name) {
+  // what the monitor is doing: starting | live | reconnecting | stopped (tests wait on it)
+  $("ck-monitor").dataset.state = name;
+  $("ck-monitor").dataset.reconnects = String(state.reconnects);
+}
+
+function transportLabel() {
+  if (state.transport !== "websocket") return state.transport;
+  if (state.socket) return state.reconnects ? `websocket (reopened ${state.reconnects}×)` : "websocket";
+  return "HTTP while the websocket reopens";
+}
+
 async function openTransport() {
   const info = await getJSON(`${API}/live`, { quiet: true }).catch(() => ({}));
   state.transport = "http";
+  state.reconnects = 0;
+  if (info.ready === false) {
+    $("ck-status").textContent = "The studio is preparing the keyer (its first start compiles " +
+      "it; this takes a moment)…";
+  }
   if (!info.websocket) return;
+  if (await openSocket()) state.transport = "websocket";
+}
+
+function openSocket() {
+  // resolves true once open, false if it could not be opened
   const scheme = location.protocol === "https:" ? "wss" : "ws";
-  await new Promise((resolve) => {
+  return new Promise((resolve) => {
     const ws = new WebSocket(`${scheme}://${location.host}${API}/ws`);
     ws.binaryType = "blob";
     let ready = false;
     ws.addEventListener("open", () => {
       ready = true;
       state.socket = ws;
-      state.transport = "websocket";
       ws.send(JSON.stringify(settings()));
-      resolve();
+      resolve(true);
     });
     ws.addEventListener("message", onSocketMessage);
-    ws.addEventListener("close", () => {
-      if (state.socket === ws) state.socket = null;
-      if (!ready) resolve();
-      for (const p of state.pending.splice(0)) p.reject(new Error("the connection closed"));
+    ws.addEventListener("close", (event) => {
+      const current = state.socket === ws;
+      if (current) state.socket = null;
+      // the frames on their way over this socket will not be answered
+      for (const p of state.pending.splice(0)) {
+        p.reject(new ConnectionClosed(`the connection closed (${event.code})`));
+      }
+      if (!ready) resolve(false);
+      else if (current && state.running) reconnect(event);
     });
   });
+}
+
+async function reconnect(event) {
+  if (state.reconnecting) return;
+  state.reconnecting = true;
+  setLiveState("reconnecting");
+  console.warn(`chroma key: the live connection closed (code ${event.code}` +
+    `${event.reason ? `: ${event.reason}` : ""}); reopening it, HTTP meanwhile`);
+  try {
+    for (const delay of RECONNECT_DELAYS) {
+      await new Promise((resolve) => setTimeout(resolve, delay));
+      if (!state.running) return;
+      if (await openSocket()) {
+        if (!state.running) {
+          state.socket?.close();
+          state.socket = null;
+          return;
+        }
+        state.reconnects += 1;
+        setLiveState("live");
+        return;
+      }
+    }
+    state.transport = "http"; // it will not reopen: one request a frame from now on
+    console.warn("chroma key: the websocket did not reopen; frames go over HTTP");
+    if (state.running) setLiveState("live");
+  } finally {
+    state.reconnecting = false;
+  }
 }
 
 function onSocketMessage(event) {
@@ -185,6 +248,7 @@ function onSocketMessage(event) {
 }
 
 function sendFrame(blob) {
+  // over the websocket when it is open; over HTTP otherwise (also while it reopens)
   if (state.transport === "websocket" && state.socket?.readyState === WebSocket.OPEN) {
     return new Promise((resolve, reject) => {
       state.pending.push({ resolve, reject, info: null });
@@ -243,20 +307,21 @@ function frameShown(out, info) {
   state.frames += 1;
   state.lastInfo = info;
   $("ck-monitor").dataset.frames = String(state.frames);
+  if (!state.reconnecting) setLiveState("live");
   $("ck-snapshot").disabled = false;
   const secs = (performance.now() - state.started) / 1000;
   const pl = info.placement;
   $("ck-facts").replaceChildren(...facts([
     ["Frames", state.frames],
     ["Rate", `${(state.frames / Math.max(secs, 1e-3)).toFixed(1)} fps`],
-    ["Transport", state.transport],
+    ["Transport", transportLabel()],
     ["Keying", info.ms !== undefined ? `${info.ms} ms a frame` : "?"],
     ["You", pl ? `${Number(info.height_cm).toFixed(0)} cm (${info.height_source}) → ` +
       `${pl.height_px} px` : "not in view"],
   ]).childNodes);
   const warn = info.warnings?.length ? ` (${info.warnings.join("; ")})` : "";
   $("ck-status").textContent = `Live from the ${state.source === "camera" ? "camera" : "sample"}` +
-    ` over ${state.transport}.${warn}`;
+    ` over ${transportLabel()}.${warn}`;
 }
 
 function browserLoop() {
@@ -309,6 +374,7 @@ function pump() {
       .then((blob) => (blob ? sendFrame(blob) : null))
       .then((res) => { if (res) showResult(res); })
       .catch((err) => {
+        if (err instanceof ConnectionClosed) return; // dropped: the socket reopens
         if (state.running) {
           stop();
           showError(err.message ?? String(err));
@@ -373,19 +439,26 @@ async function start(source) {
     state.transport = "webgl2";
     state.running = true;
     $("ck-stop").disabled = false;
+    setLiveState("live");
     browserLoop();
     return;
   }
   $("ck-gl").hidden = true;
+  setLiveState("starting");
+  $("ck-status").textContent = "Starting…";
   await openTransport();
   state.running = true;
   $("ck-stop").disabled = false;
-  $("ck-status").textContent = `Starting (${state.transport})…`;
+  if ($("ck-status").textContent === "Starting…") {
+    $("ck-status").textContent = `Starting (${transportLabel()})…`;
+  }
   pump();
 }
 
 function stop() {
+  const was = state.running;
   state.running = false;
+  if (was || $("ck-monitor").dataset.state) setLiveState("stopped");
   state.stream?.getTracks().forEach((t) => t.stop());
   state.stream = null;
   $("ck-video").hidden = true;
