@@ -514,10 +514,12 @@ def _pass_alpha(
         y0 = min(int(gy), gh - 2)
         fy = gy - y0
         for sx in range(spans.shape[1]):
-            if spans[y, sx] == 0:  # all sheet: alpha stays 0 (the caller zeroed it)
-                continue
             xa = sx * SPAN
             xb = min(w, xa + SPAN)
+            if spans[y, sx] == 0:  # all sheet: alpha 0, written here (in parallel)
+                for x in range(xa, xb):
+                    alpha[y, x] = 0.0
+                continue
             for x in range(xa, xb):
                 c = cls[y, x]
                 if c == 0:
@@ -705,11 +707,12 @@ def _pass_finish(  # type: ignore[no-untyped-def]
     matte, erosion or feather in between): the same values as the three passes in turn.
 
     A run that is sheet in this frame (``spans == 0``) and was clear in the previous one
-    (``pspans == 0``) is alpha 0 through every step: it is skipped, and the caller fills it
-    as a block (``alpha`` and ``fg`` zero, ``out`` the background), which is most of a
-    frame. ``track``: keep the final matte in ``prev`` (in place: each pixel reads its own
-    previous value only) and which runs of it are non-zero in ``pspans``, for the next
-    frame."""
+    (``pspans == 0``) is alpha 0 through every step, which is most of a frame: its steps are
+    skipped, ``out`` (with ``has_bg``) gets the background there and ``alpha`` and ``fg``
+    are left as they are (the caller gives zeroed arrays: fresh ``np.zeros`` pages that are
+    never written stay the kernel's shared zero page, for us and for whoever reads them).
+    ``track``: keep the final matte in ``prev`` (in place: each pixel reads its own previous
+    value only) and which runs of it are non-zero in ``pspans``, for the next frame."""
     for y in nb.prange(a.shape[0]):
         w = a.shape[1]
         for s in range(spans.shape[1]):
@@ -718,6 +721,11 @@ def _pass_finish(  # type: ignore[no-untyped-def]
             if spans[y, s] == 0 and (not has_prev or pspans[y, s] == 0):
                 if track:
                     pspans[y, s] = 0
+                if has_bg:  # alpha 0: the background shows
+                    for x in range(xa, xb):
+                        out[y, x, 0] = background[y, x, 0]
+                        out[y, x, 1] = background[y, x, 1]
+                        out[y, x, 2] = background[y, x, 2]
                 continue
             nonzero = False
             for x in range(xa, xb):
@@ -866,13 +874,11 @@ class Keyer:
             fg_grid = np.empty((nby, nbx, 4), np.float32)
             _block_sums_spans(f, ero, spans, FG_BLOCK, fg_grid)
             F = _foreground_colors(fg_grid)
-            # runs of sheet are skipped by the pass: they stay 0 (a kept buffer when the
+            # every pixel is written by the pass, runs of sheet as 0 (a kept buffer when the
             # steps that follow make their own arrays, a new one when it may be returned)
-            if fused:
-                alpha = self._buffer("raw", (h, w), np.float32)
-                alpha.fill(0.0)
-            else:
-                alpha = np.zeros((h, w), np.float32)
+            alpha = (
+                self._buffer("raw", (h, w), np.float32) if fused else np.empty((h, w), np.float32)
+            )
             _pass_alpha(
                 f, B, cls, ero, spans, np.float32(LUMA_WEIGHT), F, t_lo, t_hi,
                 UNMIX_LUMA_WEIGHT, bool(s.unmix), COS_LO, COS_HI, RAMP, SPILL_RIDGE, SPILL_MAX,
@@ -919,11 +925,11 @@ class Keyer:
             pspans = self._pspans if track else None
             if pspans is None:
                 pspans = np.zeros((1, 1), np.uint8)
-            # skipped runs are alpha 0: no foreground, the background shows (block fills)
+            # skipped runs are alpha 0, no foreground (left zero), the background shows
             final = np.zeros_like(alpha)
             fg = np.zeros((h, w, 3), np.uint8)
             if bg is not None:
-                out = bg.copy()
+                out = np.empty_like(bg)  # every pixel written by the pass
             dl = self._scratch["dl"] if s.method == "distance" else np.zeros((1, 1), np.int16)
             _pass_finish(
                 alpha, dl, spans, s.sharpen and s.method == "distance", HARD_R, HARD_BAND_R,
@@ -1013,7 +1019,7 @@ def guided_refine(
     ``spans`` (from the classify pass) skips runs of pure sheet. A faint value is also
     fitted over a wider window (every other pixel of it) and the lower estimate kept: JPEG's
     chroma ringing a few pixels beside a strong edge has the sheet's luma. What is left
-    under ``GUIDE_CLIP`` is 0. ``out``: a buffer to write into (zeroed here).
+    under ``GUIDE_CLIP`` is 0. ``out``: a buffer to write into (every pixel is written).
     """
     a = np.ascontiguousarray(alpha, np.float32)
     f = np.ascontiguousarray(frame[:, :, :3])
@@ -1022,9 +1028,7 @@ def guided_refine(
         spans = np.ones((h, -(-w // SPAN)), np.uint8)
     luma = cv2.cvtColor(f, cv2.COLOR_RGB2GRAY)
     if out is None:
-        out = np.zeros_like(a)
-    else:
-        out.fill(0.0)
+        out = np.empty_like(a)  # every pixel is written
     _guided(
         a,
         luma,
@@ -1075,7 +1079,9 @@ def _guided(a, luma, spans, r, eps, low, rl, clip, clip_c, out):  # type: ignore
     h, w = a.shape
     for y in nb.prange(h):
         for s in range(spans.shape[1]):
-            if spans[y, s] == 0:  # pure sheet in this row's run: alpha 0 (out is zeroed)
+            if spans[y, s] == 0:  # pure sheet in this row's run: alpha 0
+                for x in range(s * SPAN, min(w, (s + 1) * SPAN)):
+                    out[y, x] = 0.0
                 continue
             for x in range(s * SPAN, min(w, (s + 1) * SPAN)):
                 v = a[y, x]
