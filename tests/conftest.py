@@ -105,7 +105,13 @@ def studio_server() -> Iterator[StudioServer]:
     port = sock.getsockname()[1]
     app = create_app()
     server = uvicorn.Server(
-        uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=2, lifespan="on")
+        uvicorn.Config(
+            app,
+            log_level="warning",
+            timeout_graceful_shutdown=2,
+            lifespan="on",
+            ws_ping_timeout=60.0,
+        )
     )
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()

@@ -105,7 +105,11 @@ def run_studio(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     app = create_app(workers=args.workers, allowed_hosts=[] if loopback else ["*"], token=token)
-    config = uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=3)
+    # a live page's socket answers pings from the event loop: on a busy machine a late pong
+    # is a slow studio, not a lost browser (uvicorn's default gives it 20 s)
+    config = uvicorn.Config(
+        app, log_level="warning", timeout_graceful_shutdown=3, ws_ping_timeout=60.0
+    )
     server = uvicorn.Server(config)
     print(f"cgvr studio: serving at {url} (Ctrl+C stops it)", file=sys.stderr)
     if args.open:
