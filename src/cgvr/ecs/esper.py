@@ -132,9 +132,9 @@ def add_component(entity: int, component_instance: Any, type_alias: type | None 
 def remove_component(entity: int, component_type: type) -> Any:
     w = _w
     s = w._sp_live.get(component_type)
-    if s is not None and type(entity) is int and entity in w._live:
+    if s is not None and type(entity) is int:
         v = s.vals.pop(entity, _GONE)
-        if v is not _GONE:
+        if v is not _GONE:  # it was in the set, so it lives (deleting empties its sets)
             s.stale = True
             if w._extra:
                 w._extra.pop((entity, component_type), None)

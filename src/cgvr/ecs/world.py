@@ -144,7 +144,7 @@ def entity_generation(entity: int) -> int:
 
 
 def _zeros(typecode: str, count: int) -> array:
-    return array(typecode, bytes(count * array(typecode).itemsize))
+    return array(typecode, [0]) * count  # one allocation, filled by doubling memcpy
 
 
 class Table:
@@ -168,7 +168,10 @@ class Table:
         # (also the allocation then: while the column buffers are the same, a row view still
         # views its row, so after rows moved the objects and views are reused as well, their
         # entities and scalar fields refreshed, new ones made only for added rows)
-        self.spare: dict[type, tuple[int, list[Any], dict[str, list[np.ndarray]], int]] = {}
+        # (and the entity ids the objects were given: when rows moved but the same entities
+        # sit in the same rows again, the objects' ids need no resetting)
+        self.spare: dict[type, tuple[int, list[Any], dict[str, list[np.ndarray]], int, array]] = {}
+        self.rowents: dict[type, array] = {}  # per type out as row objects: their entity ids
         self.alloc = 0  # bumped whenever the column buffers are reallocated
         self.cap = 0
         self.ents_a = array("q")  # the ids, per-entity access; ``entities`` views it
@@ -711,6 +714,67 @@ class Entity:
 class World:
     """Entities, their components in archetype tables, and the system manager."""
 
+    # Slots, not an instance dict: CPython 3.11 keeps at most 30 attributes of an instance
+    # inline; a World has about fifty, so its dict would be materialized and every method
+    # call (``w.add_component(...)``) and attribute load would lose its specialization (about
+    # 20 ns a call, measured). ``__dict__`` stays for anything else set on a world.
+    __slots__ = (
+        "__dict__",
+        "__weakref__",
+        "_buffer",
+        "_bulk_rows",
+        "_by_types",
+        "_change_tick",
+        "_children",
+        "_colset",
+        "_cstages",
+        "_cstages_live",
+        "_dead",
+        "_dirty",
+        "_epoch",
+        "_extra",
+        "_fast",
+        "_free",
+        "_freshes",
+        "_gen",
+        "_known",
+        "_live",
+        "_loc_r",
+        "_loc_t",
+        "_match_cache",
+        "_observers",
+        "_parent",
+        "_pd",
+        "_pd_add",
+        "_pd_add_live",
+        "_pd_live",
+        "_pd_rm",
+        "_plain",
+        "_rows_cache",
+        "_running",
+        "_sp_live",
+        "_sp_objs",
+        "_sparse",
+        "_srows_cache",
+        "_sst_ids",
+        "_sstages",
+        "_sstages_live",
+        "_stage_table",
+        "_stages",
+        "_stages_live",
+        "_storage",
+        "_systems",
+        "_table_only",
+        "_tables",
+        "_tick2",
+        "_vwatch",
+        "_watched",
+        "plain_storage",
+        "strict",
+        "system_times",
+        "ticks",
+    )
+
     def __init__(self, *, strict: bool = False, plain_storage: Storage = "table") -> None:
         """``strict``: only ``@component`` types may be added (every component columnar).
         ``plain_storage``: how plain (non-``@component``) classes that declare no storage of
@@ -761,12 +825,13 @@ class World:
         self._dirty = False
         self._freshes = False  # a _Fresh value is pending somewhere
         self._pd: dict[type, dict[int, Any]] = {}
-        self._pd_add: dict[type, Any] = {}  # ... and the unobserved sparse object stores
+        self._pd_add: dict[type, Any] = {}
         self._stages: dict[tuple[type, ...], tuple[array, list[Any]]] = {}
         self._stage_table: dict[tuple[type, ...], Table] = {}
         # ... and per signature with @component values: (ids, records, per type a record maker)
         self._cstages: dict[tuple[type, ...], tuple[array, list[Any], tuple[Any, ...]]] = {}
-        self._pd_rm: dict[type, Any] = {}  # _pd's dicts and the unobserved sparse object stores
+        self._pd_rm: dict[type, Any] = {}  # _pd's dicts (table types only: the sparse object
+        # stores sit in _sp_objs, so the lookup itself says table or sparse)
         self._pd_live, self._pd_add_live, self._stages_live = (
             self._pd_rm,
             self._pd_add,
@@ -783,7 +848,7 @@ class World:
         self._fast: set[type] = set()  # ... and not observed: add_component's fast path
         self._watched: set[type] = set()  # types with an observer (no deferred fast path)
         # Sparse-set storage (cgvr.ecs.sparse): per sparse type its store (the unobserved
-        # object stores also sit in _pd_add / _pd_rm: add/remove_component's fast paths);
+        # object stores also sit in _sp_objs: add/remove_component's fast paths);
         # each store's ``version`` counts its changes (the per-entity query caches key on it);
         # _table_only: types seen to be table-stored; _storage: per-world declarations
         self._sparse: dict[type, SparseStore] = {}
@@ -983,8 +1048,7 @@ class World:
             ColumnStore(t, Table(-1, frozenset({t}))) if is_columnar(t) else ObjectStore(t)
         )
         if t not in self._watched and isinstance(s, ObjectStore):
-            self._pd_add[t] = self._pd_rm[t] = s  # add/remove_component's fast paths
-            self._sp_objs[t] = s
+            self._sp_objs[t] = s  # add/remove_component's fast paths
         return s
 
     def _sparse_plan(
@@ -1354,7 +1418,7 @@ class World:
         if sig in self._stages or sig in self._cstages or len(set(sig)) != len(sig):
             return
         if self._sparse and any(t in self._sparse for t in sig):
-            stores = tuple(self._pd_add.get(t) for t in sig)
+            stores = tuple(self._sp_objs.get(t) for t in sig)
             if sig and all(type(s) is ObjectStore for s in stores):  # unobserved object sets
                 self._sstages[sig] = stores  # type: ignore[assignment]
                 self._sst_ids = self._stages.setdefault((), (array("q"), []))[0]
@@ -1608,25 +1672,37 @@ class World:
         every pending change is applied in one vectorized pass before anything reads the
         structure again (:meth:`_sync`), so an add followed by a remove costs two dict writes.
         """
-        d = self._pd_add_live.get(type(component))
-        if d is not None and type(entity) is int and entity in self._live and type_alias is None:
-            if type(d) is ObjectStore:  # sparse: a few dict writes in its set, no move
-                vals = d.vals
-                if entity not in vals:
-                    d.ticks[entity] = self._tick2
-                else:  # replaced: a new changed tick, the same added one
-                    d.ticks[entity] = (d.ticks[entity][0], self._change_tick)
-                vals[entity] = component
-                d.stale = True
+        # the fast paths: which dict holds the type says sparse (its object store) or table
+        # (a pending-change dict), so no further test of the kind is made; sparse is tried
+        # first (a table type pays one missed lookup, a sparse one a lookup less: measured,
+        # the order that keeps both per-entity rows of the benchmark above esper's)
+        t = type(component)
+        s = self._sp_live.get(t)
+        if s is None:
+            d = self._pd_add_live.get(t)
+            if (
+                d is not None
+                and type(entity) is int
+                and entity in self._live
+                and type_alias is None
+            ):
+                prev = d.setdefault(entity, component)
+                if prev is not component:
+                    if prev is _GONE or type(prev) is _Fresh:
+                        d[entity] = _Fresh(component)
+                        self._freshes = True
+                    else:
+                        d[entity] = component
+                self._dirty = True
                 return
-            prev = d.setdefault(entity, component)
-            if prev is not component:
-                if prev is _GONE or type(prev) is _Fresh:
-                    d[entity] = _Fresh(component)
-                    self._freshes = True
-                else:
-                    d[entity] = component
-            self._dirty = True
+        elif type(entity) is int and entity in self._live and type_alias is None:
+            vals = s.vals  # sparse: a few dict writes in its set, no move
+            if entity not in vals:
+                s.ticks[entity] = self._tick2
+            else:  # replaced: a new changed tick, the same added one
+                s.ticks[entity] = (s.ticks[entity][0], self._change_tick)
+            vals[entity] = component
+            s.stale = True
             return
         self._index(entity)
         t, value = self._prep(component, type_alias)
@@ -1695,8 +1771,8 @@ class World:
 
         Deferred like :meth:`add_component` when no system runs and nothing observes the type.
         """
-        d = self._pd_live.get(component_type)
-        if type(d) is dict and type(entity) is int:
+        d = self._pd_live.get(component_type)  # a table type's pending-change dict
+        if d is not None and type(entity) is int:
             prev = d.get(entity)
             if prev is None:  # nothing pending: a plain component in the entity's row
                 if entity in self._live:
@@ -1714,18 +1790,15 @@ class World:
             elif prev is not _GONE and component_type in self._plain:
                 d[entity] = _GONE  # cancels a pending add (or replacement) of a plain type
                 return prev.value if type(prev) is _Fresh else prev
-        elif type(d) is ObjectStore:  # sparse: one dict deletion, no move (ticks stay behind)
-            if type(entity) is int and entity in self._live:
-                v = d.vals.pop(entity, _GONE)
-                if v is not _GONE:
-                    d.stale = True
+        elif d is None:  # sparse (its object store): one dict deletion, no move
+            s = self._sp_live.get(component_type)  # (ticks stay behind)
+            if s is not None and type(entity) is int:
+                v = s.vals.pop(entity, _GONE)
+                if v is not _GONE:  # it was in the set, so it lives (deleting empties its sets)
+                    s.stale = True
                     if self._extra:
                         self._extra.pop((entity, component_type), None)
                     return v
-                raise MissingComponentError(
-                    f"entity {entity} has no {component_type.__name__} component to remove"
-                )
-            d = None  # not a live int id: the checks below say why
         if d is None and self._sparse and component_type in self._sparse:
             self._index(entity)
             s = self._sparse[component_type]
@@ -2324,10 +2397,13 @@ class World:
         spare = table.spare.pop(t, None)
         views = table.np[t]
         moved = True  # the objects' entities must be (re)set
+        ents = table.ents_a[:n]  # (a copy: what the objects are given)
         if spare is not None and spare[3] == table.alloc:  # the same column buffers
             objs, spare_vecs = spare[1], spare[2]
             moved = spare[0] != table.layout
             m = len(objs)
+            if moved and m >= n and spare[4][:n] == ents:  # the same entities in the rows
+                moved = False
             if m > n:
                 objs = objs[:n]
                 spare_vecs = {k: v[:n] for k, v in spare_vecs.items()}
@@ -2358,8 +2434,9 @@ class World:
                 py = vals.tolist()
             _each(map(cls.__dict__[spec.name].__set__, objs, py))
         if moved:
-            _each(map(ComponentView.entity.__set__, objs, table.ents_a[:n].tolist()))  # type: ignore[attr-defined]
+            _each(map(ComponentView.entity.__set__, objs, ents.tolist()))  # type: ignore[attr-defined]
         table.rowobj[t] = objs
+        table.rowents[t] = ents
         self._epoch += 1  # live views of these rows re-locate, and so call _retract first
         return objs
 
@@ -2402,8 +2479,9 @@ class World:
         copy taken at the last write-back."""
         rows, snap = table.rowvec[(t, spec.name)]
         col = table.np[t][spec.name][: table.n]
-        vals = list(map(operator.attrgetter(spec.name), objs))
-        if not all(map(operator.is_, vals, rows)):
+        get = operator.attrgetter(spec.name)
+        if not all(map(operator.is_, map(get, objs), rows)):  # (no list while all are)
+            vals = list(map(get, objs))
             setter = type(objs[0]).__dict__[spec.name].__set__
             for i, (v, r) in enumerate(zip(vals, rows, strict=True)):
                 if v is r:
@@ -2459,6 +2537,7 @@ class World:
         for t, objs in list(table.rowobj.items()):
             self._write_back(table, t, objs)
             del table.rowobj[t]
+            ents = table.rowents.pop(t)
             vecs = {}
             for spec in table.specs[t]:
                 rv = table.rowvec.pop((t, spec.name), None)
@@ -2477,7 +2556,7 @@ class World:
                     for name, py in vecs.items():
                         setattr(o, name, py[r])
                     spare[r] = o
-                table.spare[t] = (table.layout, spare, vecs, table.alloc)
+                table.spare[t] = (table.layout, spare, vecs, table.alloc, ents)
             for r in held:
                 o = objs[r]
                 o.__class__ = view_cls
