@@ -761,11 +761,25 @@ def _garbage_mask(polygon: Sequence[Sequence[float]], w: int, h: int) -> np.ndar
 
 def _foreground_colors(fg: np.ndarray) -> np.ndarray:
     """Normalized convolution of the interior block sums: F̂ (0..2) and its support (3)."""
-    out = cv2.GaussianBlur(fg, (0, 0), FG_SIGMA, borderType=cv2.BORDER_REPLICATE)
-    wsum = out[:, :, 3].copy()
-    out[:, :, :3] /= np.maximum(wsum, 1e-6)[:, :, None]
-    out[:, :, 3] = 255.0 * np.minimum(wsum / (0.02 * FG_BLOCK * FG_BLOCK), 1.0)
-    return np.ascontiguousarray(out)
+    out = np.ascontiguousarray(
+        cv2.GaussianBlur(fg, (0, 0), FG_SIGMA, borderType=cv2.BORDER_REPLICATE)
+    )
+    _normalize_support(out, np.float32(0.02 * FG_BLOCK * FG_BLOCK))
+    return out
+
+
+@nb.njit(nogil=True, cache=True)
+def _normalize_support(out, full):  # type: ignore[no-untyped-def]
+    """In place: colour sums (0..2) divided by their weight (3), and the weight as a
+    support 0..255 (``full`` weight and more: 255), in float32 as NumPy does it."""
+    for y in range(out.shape[0]):
+        for x in range(out.shape[1]):
+            wsum = out[y, x, 3]
+            d = max(wsum, np.float32(1e-6))
+            out[y, x, 0] /= d
+            out[y, x, 1] /= d
+            out[y, x, 2] /= d
+            out[y, x, 3] = np.float32(255.0) * min(wsum / full, np.float32(1.0))
 
 
 class Keyer:
