@@ -6,55 +6,17 @@ World(plain_storage="sparse")."""
 
 from __future__ import annotations
 
-import itertools
 import os
 import uuid
-from dataclasses import dataclass
 
 import esper
 import numpy as np
 import pytest
+from ecs_prop_types import QUERIES, TYPES, A, B, C, make
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cgvr.ecs import Vec, World, component
-
-
-@component(name="DeferA")
-class A:
-    x: float = 0.0
-
-
-@component(name="DeferB")
-class B:
-    v: Vec[2] = (0.0, 0.0)
-
-
-@dataclass
-class C:
-    """A plain class: an object column, or a sparse set with plain_storage="sparse"."""
-
-    tag: str = "c"
-
-
-@component(name="DeferD")
-class D:
-    n: int = 0
-
-
-TYPES = (A, B, C, D)
-QUERIES = [q for r in (1, 2, 3) for q in itertools.combinations(TYPES, r)]
-
-
-def make(t: type, k: int) -> object:
-    if t is A:
-        return A(float(k))
-    if t is B:
-        return B((float(k), -float(k)))
-    if t is C:
-        return C(f"c{k}")
-    return D(k)
-
+from cgvr.ecs import World
 
 op_st = st.tuples(st.sampled_from(("add", "remove")), st.integers(0, 200), st.sampled_from(TYPES))
 

@@ -9,53 +9,16 @@ import itertools
 import os
 import uuid
 from collections.abc import Iterator
-from dataclasses import dataclass
 
 import esper
 import numpy as np
 import pytest
+from ecs_prop_types import QUERIES, TYPES, A, B, C, D, make
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cgvr.ecs import StaleEntityError, Vec, World, component
+from cgvr.ecs import StaleEntityError, World
 from cgvr.ecs import esper as cesper
-
-
-@component(name="PropA")
-class A:
-    x: float = 0.0
-
-
-@component(name="PropB")
-class B:
-    v: Vec[2] = (0.0, 0.0)
-
-
-@dataclass
-class C:
-    """A plain object component (an object column)."""
-
-    tag: str = "c"
-
-
-@component(name="PropD")
-class D:
-    n: int = 0
-
-
-TYPES = (A, B, C, D)
-QUERIES = [q for r in (1, 2, 3) for q in itertools.combinations(TYPES, r)]
-
-
-def make(t: type, k: int) -> object:
-    if t is A:
-        return A(float(k))
-    if t is B:
-        return B((float(k), -float(k)))
-    if t is C:
-        return C(f"c{k}")
-    return D(k)
-
 
 type_st = st.sampled_from(TYPES)
 mask_st = st.integers(0, 15)
