@@ -1231,16 +1231,7 @@ def _band_stats(a, dl, spans, r, rb, mlo, mhi, lp, step, hist):  # type: ignore[
                 v = a[y, x]
                 if not (0.0 < v < 1.0):
                     continue
-                opaque = False
-                clear = False
-                for yy in range(max(0, y - r), min(h, y + r + 1)):
-                    for xx in range(max(0, x - r), min(w, x + r + 1)):
-                        u = a[yy, xx]
-                        opaque |= u > 0.99
-                        clear |= u < 0.01
-                    if opaque and clear:
-                        break
-                if not (opaque and clear):
+                if not _between_opaque_and_clear(a, y, x, r):
                     continue
                 hist[i, bins] += 1
                 df = _opaque_luma(a, dl, y, x, r, 2)
@@ -1263,6 +1254,23 @@ def _band_stats(a, dl, spans, r, rb, mlo, mhi, lp, step, hist):  # type: ignore[
 
 
 @nb.njit(inline="always", fastmath=True)
+def _between_opaque_and_clear(a, y, x, r):  # type: ignore[no-untyped-def]
+    """Whether opaque (> 0.99) and clear (< 0.01) pixels both lie within ``r`` of (y, x)
+    (outside the frame ignored): an edge, not a soft region."""
+    h, w = a.shape
+    opaque = False
+    clear = False
+    for yy in range(max(0, y - r), min(h, y + r + 1)):
+        for xx in range(max(0, x - r), min(w, x + r + 1)):
+            u = a[yy, xx]
+            opaque |= u > 0.99
+            clear |= u < 0.01
+        if opaque and clear:
+            return True
+    return False
+
+
+@nb.njit(inline="always", fastmath=True)
 def _sharp_px(a, dl, y, x, r, rb, fmax, gain, mlo, mhi, lp, fr):  # type: ignore[no-untyped-def]
     """Alpha at (y, x) after :func:`sharpen_hard_edges`: only mixed pixels are looked at (a
     thin set at any resolution): opaque and clear within ``r`` (outside the frame ignored),
@@ -1275,18 +1283,9 @@ def _sharp_px(a, dl, y, x, r, rb, fmax, gain, mlo, mhi, lp, fr):  # type: ignore
     if not (0.0 < v < 1.0):
         return v
     luma = dl.shape[0] == h and dl.shape[1] == w
-    opaque = False
-    clear = False
-    for yy in range(max(0, y - r), min(h, y + r + 1)):
-        for xx in range(max(0, x - r), min(w, x + r + 1)):
-            u = a[yy, xx]
-            opaque |= u > 0.99
-            clear |= u < 0.01
-        if opaque and clear:
-            break
     out = v
     df = np.float32(0.0)
-    if opaque and clear:
+    if _between_opaque_and_clear(a, y, x, r):
         df = _opaque_luma(a, dl, y, x, r, 2) if luma else np.float32(0.0)
         strong = luma and abs(df) > lp[0]
         n = 0
