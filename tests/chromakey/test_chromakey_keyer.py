@@ -11,12 +11,10 @@ import pytest
 from cgvr.chromakey import synth
 from cgvr.chromakey.keyer import (
     BLOCK,
-    LUMA_WEIGHT,
     Keyer,
     KeySettings,
     NoKeyColorWarning,
     _pass_color,
-    _pass_distance,
     default_thresholds,
     estimate_key_color,
     estimate_plate,
@@ -25,7 +23,6 @@ from cgvr.chromakey.keyer import (
     temporal_smooth,
     upsample_grid,
     upsample_to,
-    weighted_distance,
 )
 from cgvr.chromakey.quality import sad
 from cgvr.core.errors import InputError
@@ -45,18 +42,6 @@ def test_plate_upsampling_matches_the_bilinear_reference() -> None:
     up = upsample_to(grid, 53, 37).astype(np.float32)
     err = np.abs(up - upsample_grid(grid, 53, 37))
     assert err.max() <= 1.5 and err.mean() < 0.5  # 8-bit rounding, fixed-point weights
-
-
-def test_distance_kernel_equals_the_numpy_reference() -> None:
-    rng = np.random.default_rng(3)
-    frame = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
-    plate = rng.integers(0, 256, (37, 53, 3), dtype=np.uint8)
-    dist = np.empty((37, 53), np.float32)
-    conf = np.empty((37, 53), np.uint8)
-    _pass_distance(frame, plate, LUMA_WEIGHT, 60.0, dist, conf)
-    ref = weighted_distance(frame, plate)
-    assert np.allclose(dist, ref, atol=1e-2)
-    assert np.mean(conf != (ref >= 60.0)) < 1e-3
 
 
 def test_colour_kernel_unmixes_and_despills_like_the_formula() -> None:

@@ -373,47 +373,6 @@ def upsample_to(grid: np.ndarray, w: int, h: int) -> np.ndarray:
     return cv2.resize(g8, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
-@nb.njit(parallel=True, nogil=True, cache=True, fastmath=True)
-def _pass_distance(frame, plate, wy, t_hi, dist, conf):  # type: ignore[no-untyped-def]
-    """Weighted YCbCr distance of every pixel to the local plate; confident-foreground mask."""
-    h, w = frame.shape[0], frame.shape[1]
-    for y in nb.prange(h):
-        for x in range(w):
-            r = np.float32(frame[y, x, 0]) - np.float32(plate[y, x, 0])
-            g = np.float32(frame[y, x, 1]) - np.float32(plate[y, x, 1])
-            b = np.float32(frame[y, x, 2]) - np.float32(plate[y, x, 2])
-            yy = _KR * r + _KG * g + _KB * b
-            cb = _CB_R * r + _CB_G * g + _HALF * b
-            cr = _HALF * r + _CR_G * g + _CR_B * b
-            d = np.sqrt(wy * yy * yy + cb * cb + cr * cr)
-            dist[y, x] = d
-            conf[y, x] = 1 if d >= t_hi else 0
-
-
-@nb.njit(parallel=True, nogil=True, cache=True)
-def _block_sums(frame, interior, block, fg):  # type: ignore[no-untyped-def]
-    """Per block: sum of the colours of interior foreground pixels (0..2), and their count."""
-    h, w = frame.shape[0], frame.shape[1]
-    for by in nb.prange(fg.shape[0]):
-        y0, y1 = by * block, min(h, (by + 1) * block)
-        for bx in range(fg.shape[1]):
-            s0 = 0
-            s1 = 0
-            s2 = 0
-            n = 0
-            for y in range(y0, y1):
-                for x in range(bx * block, min(w, (bx + 1) * block)):
-                    if interior[y, x]:
-                        s0 += frame[y, x, 0]
-                        s1 += frame[y, x, 1]
-                        s2 += frame[y, x, 2]
-                        n += 1
-            fg[by, bx, 0] = s0
-            fg[by, bx, 1] = s1
-            fg[by, bx, 2] = s2
-            fg[by, bx, 3] = n
-
-
 #: Pixels a run of a row: the classify pass records each run's largest class, so the later
 #: passes skip runs that are all sheet (most of a frame) with one branch and a block copy.
 SPAN = 16
@@ -453,8 +412,9 @@ def _pass_classify(frame2, plate2, wy, lo2, hi2, cls, spans, dl):  # type: ignor
 
 @nb.njit(parallel=True, nogil=True, cache=True)
 def _block_sums_spans(frame, ero, spans, block, fg):  # type: ignore[no-untyped-def]
-    """:func:`_block_sums` over interior pixels (``ero == 2``: confident within the erosion
-    radius), skipping blocks whose rows' runs hold no confident pixel."""
+    """Per block: sum of the colours (0..2) of interior pixels (``ero == 2``: confident
+    within the erosion radius) and their count (3), skipping blocks whose rows' runs hold no
+    confident pixel."""
     h, w = frame.shape[0], frame.shape[1]
     for by in nb.prange(fg.shape[0]):
         y0, y1 = by * block, min(h, (by + 1) * block)
